@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# One entry point for a fresh machine: creates .venv/ (idempotent), installs the pinned
+# dependencies and the four packages, sets the ROS 2 environment, then runs what you ask:
+#   ./mm.sh run [options]     the paper's experiment (`mm run`); see `./mm.sh run --help`
+#   ./mm.sh test [pytest args] the whole test suite
+#   ./mm.sh <mm subcommand>   any other `mm` command (analyze, compare, replay, bench, model)
+#   ./mm.sh shell             a shell with the environment set
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+venv="$root/.venv"
+python="${PYTHON:-python3}"
+
+[ -x "$venv/bin/python" ] || "$python" -m venv "$venv"
+# Reinstall only when the pins or a package's metadata change.
+want="$(cat "$root/constraints.txt" "$root"/src/*/setup.py "$root"/src/*/package.xml | sha256sum | cut -d' ' -f1)"
+if [ "$(cat "$venv/.mm-installed" 2>/dev/null)" != "$want" ]; then
+  echo "mm.sh: installing pinned dependencies and the workspace into $venv" >&2
+  "$venv/bin/pip" install --quiet --disable-pip-version-check -c "$root/constraints.txt" \
+    "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces pytest \
+    -e "$root/src/mm_description[pip]" -e "$root/src/mm_control[pip]" \
+    -e "$root/src/mm_sim[pip]" -e "$root/src/mm_bringup[pip]"
+  echo "$want" > "$venv/.mm-installed"
+fi
+
+# ROS 2 environment: message definitions are found through the ament index in the venv;
+# discovery stays on this machine unless the caller says otherwise.
+export VIRTUAL_ENV="$venv"
+export PATH="$venv/bin:$PATH"
+export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+export MPLBACKEND="${MPLBACKEND:-Agg}"
+
+cmd="${1:-run}"
+[ $# -gt 0 ] && shift
+case "$cmd" in
+  test)  cd "$root" && exec "$venv/bin/python" -m pytest "$@" ;;
+  shell) exec "${SHELL:-bash}" ;;
+  *)     exec "$venv/bin/mm" "$cmd" "$@" ;;
+esac

@@ -1,0 +1,173 @@
+"""Physical parameters of the mobile manipulator: Table I of the paper, and every value it leaves open.
+
+Fareh et al., "Trajectory tracking and stability analysis for mobile manipulators based on
+decentralized control", Robotica 2019, Table I and Section 5. Each value the paper does not give is
+chosen here, once, with its reason in the field's comment; the package README repeats the list.
+
+Frames and conventions (REP-103): SI units; `base_link` has its origin at the point C of the paper
+(where the arm is mounted, on the ground plane under the arm's first joint), x forward, z up. The
+wheel axle lies at x = -d in `base_link` (d = 0: C is the axle midpoint).
+
+Arm joints and zero positions: q1 rotates about the vertical z axis at C (q1 = 0 points the arm
+forward); q2 and q3 are elevations about horizontal axes (q2 = q3 = 0 stretches links 2 and 3
+horizontally forward; positive angles raise the link); link 1 is the vertical column of length L1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from mm_description.errors import ConfigError
+
+#: Reflected inertia of a Dynamixel MX-64T joint [kg m^2]: rotor inertia about 1e-7 kg m^2 times the
+#: square of its 200:1 gear ratio. Published identifications of the whole MX-64 gear train give up to
+#: about 1.2e-2 kg m^2; we take the rotor-only figure as the conservative value.
+MX64_ROTOR_INERTIA = 1.0e-7
+MX64_GEAR_RATIO = 200.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotParams:
+    """All physical parameters of the robot. Validated on construction.
+
+    Table I of the paper (exact values):
+
+    `m_v`: mass of the platform, wheels and casters included [kg].
+    `m1`, `m2`, `m3`: masses of links 1..3 [kg].
+    `r`: wheel radius [m]. `L`: half track, half the distance between the wheels (2L = 0.27 m) [m].
+    `L1`, `L2`, `L3`: lengths of links 1..3 [m].
+    `I_v`: yaw inertia of the platform about the vertical axis through C [kg m^2].
+    `I1`, `I2`, `I3`: inertias of links 1..3 about the axis through their centre of mass parallel to
+    their joint axis [kg m^2]. This is the only physical reading: about the joint itself
+    I2 would have to exceed m2 (L2/2)^2 = 5e-3 kg m^2, and it is 4.16e-4.
+
+    Left open by the paper, chosen here:
+
+    `d`: distance by which C lies ahead of the wheel-axle midpoint G (eq. 14) [m].
+    0 by default: the Appendix uses A_v = [-sin phi, cos phi, 0], which holds only for d = 0; the
+    general constraint is A_v = [-sin phi, cos phi, -d].
+    `mount_height`: height of the arm's first joint (bottom of link 1) above the ground [m]; the
+    platform deck of a robot with 0.05 m wheels.
+    `m_wheel`: mass of each driven wheel [kg], part of `m_v`. `wheel_width` [m].
+    `m_caster`: mass of each of the two passive ball casters (front and rear, so that the arm cannot
+    tip the platform over the axle) [kg], part of `m_v`. `caster_offset`: their distance from C
+    along x [m]. `caster_radius` [m].
+    `chassis_height`: thickness of the chassis box whose centre sits at `chassis_z` [m].
+    `link_axial_ratio`: inertia of links 2, 3 about their own long axis, and of link 1 about the
+    horizontal axes, as a fraction of the Table I value (thin links: 0.1). Only the Table I value
+    is given; a rod's inertia about its long axis is much smaller than about a transverse axis.
+
+    Actuators (Section 5 hardware; sources in mm_sim's presets):
+
+    `servo_armature`: reflected rotor inertia of each MX-64T joint [kg m^2]
+    (1e-7 kg m^2 x 200^2 = 4e-3). It dwarfs I1 and I3 and is what makes the sampled arm law stable.
+    `wheel_armature`: reflected rotor inertia of each 30:1 wheel motor [kg m^2]; with the wheel
+    disc's own 0.5 m_wheel r^2 = 1.25e-4 it makes the 6e-4 kg m^2 per wheel of the drive's data.
+    `servo_torque_limit` [N m] (MX-64T stall torque at 12 V), `servo_speed_limit` [rad/s]
+    (63 rpm no load at 12 V). `wheel_torque_limit` [N m], `wheel_speed_limit` [rad/s]
+    (200 rpm at the gearbox output).
+    `servo_viscous` [N m s/rad], `servo_coulomb` [N m], `wheel_viscous` [N m s/rad],
+    `wheel_coulomb` [N m]: joint friction of the plant. The paper's laws do not compensate it.
+    """
+
+    # Table I
+    m_v: float = 2.0
+    m1: float = 0.5
+    m2: float = 0.5
+    m3: float = 0.2
+    r: float = 0.05
+    L: float = 0.135
+    L1: float = 0.16
+    L2: float = 0.2
+    L3: float = 0.12
+    I_v: float = 0.0122
+    I1: float = 2.66e-4
+    I2: float = 4.16e-4
+    I3: float = 6.0e-5
+    # Left open by the paper
+    d: float = 0.0
+    mount_height: float = 0.10
+    m_wheel: float = 0.10
+    wheel_width: float = 0.025
+    m_caster: float = 0.05
+    caster_offset: float = 0.12
+    caster_radius: float = 0.02
+    chassis_height: float = 0.04
+    link_axial_ratio: float = 0.1
+    # Actuators
+    servo_armature: float = MX64_ROTOR_INERTIA * MX64_GEAR_RATIO**2
+    wheel_armature: float = 4.75e-4
+    servo_torque_limit: float = 6.0
+    servo_speed_limit: float = 63.0 * 2.0 * math.pi / 60.0
+    wheel_torque_limit: float = 0.5
+    wheel_speed_limit: float = 200.0 * 2.0 * math.pi / 60.0
+    servo_viscous: float = 0.012
+    servo_coulomb: float = 0.09
+    wheel_viscous: float = 0.002
+    wheel_coulomb: float = 0.02
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ConfigError(f.name, value, "a finite number")
+            lower_ok = value >= 0.0 if f.name in _MAY_BE_ZERO else value > 0.0
+            if not lower_ok:
+                raise ConfigError(f.name, value, ">= 0" if f.name in _MAY_BE_ZERO else "> 0")
+        if self.chassis_mass <= 0.0:
+            raise ConfigError(
+                "m_v", self.m_v, f"> 2 m_wheel + 2 m_caster = {2 * self.m_wheel + 2 * self.m_caster}"
+            )
+        if self.chassis_izz <= 0.0:
+            raise ConfigError("I_v", self.I_v, f"> wheels' and casters' share {self.I_v - self.chassis_izz:.6g}")
+        for name, m, length, inertia in (("I2", self.m2, self.L2, self.I2), ("I3", self.m3, self.L3, self.I3)):
+            if inertia >= m * (length / 2.0) ** 2:
+                raise ConfigError(name, inertia, f"< m (L/2)^2 = {m * (length / 2.0) ** 2:.6g} (inertia about the COM)")
+        if self.link_axial_ratio > 2.0:
+            raise ConfigError("link_axial_ratio", self.link_axial_ratio, "(0, 2] (triangle inequality)")
+        if self.caster_radius >= self.mount_height:
+            raise ConfigError("caster_radius", self.caster_radius, f"< mount_height = {self.mount_height}")
+
+    # Derived quantities, each computed from the fields above so that Table I stays the only input.
+    @property
+    def chassis_mass(self) -> float:
+        """Mass of the chassis box alone: m_v less wheels and casters [kg]."""
+        return self.m_v - 2.0 * self.m_wheel - 2.0 * self.m_caster
+
+    @property
+    def wheel_izz(self) -> float:
+        """Inertia of one wheel (solid disc) about its own vertical diameter [kg m^2]."""
+        return self.m_wheel * (3.0 * self.r**2 + self.wheel_width**2) / 12.0
+
+    @property
+    def chassis_izz(self) -> float:
+        """Yaw inertia of the chassis about C such that the whole platform has I_v [kg m^2]."""
+        wheels = 2.0 * (self.wheel_izz + self.m_wheel * (self.L**2 + self.d**2))
+        casters = 2.0 * (0.4 * self.m_caster * self.caster_radius**2 + self.m_caster * self.caster_offset**2)
+        return self.I_v - wheels - casters
+
+    @property
+    def chassis_z(self) -> float:
+        """Height of the chassis box centre above the ground [m]: its top is the arm mount."""
+        return self.mount_height - self.chassis_height / 2.0
+
+    @property
+    def arm_reach(self) -> tuple[float, float]:
+        """Smallest and largest distance from joint 2 to the end effector [m]."""
+        return (abs(self.L2 - self.L3), self.L2 + self.L3)
+
+    def with_overrides(self, **changes: float) -> RobotParams:
+        """A copy with some fields changed (validated again)."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ConfigError(sorted(unknown)[0], changes[sorted(unknown)[0]], "a field of RobotParams")
+        return replace(self, **changes)
+
+
+_MAY_BE_ZERO = frozenset(
+    {"d", "servo_armature", "wheel_armature", "servo_viscous", "servo_coulomb", "wheel_viscous", "wheel_coulomb"}
+)
+
+#: The robot of the paper, with the choices above.
+PAPER = RobotParams()

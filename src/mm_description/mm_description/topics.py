@@ -1,0 +1,80 @@
+"""The contract between the nodes: every topic's default name, message type and QoS.
+
+One source of truth for DESIGN.md §3. Nodes take these names as parameters (defaults here);
+the recorder records exactly this list; `mm run` checks every pair of it has matched.
+Types are given as ``pkg/msg/Type`` strings so that this module imports no ROS package.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+
+class Durability(Enum):
+    """DDS durability of a topic's publishers."""
+
+    VOLATILE = "volatile"
+    TRANSIENT_LOCAL = "transient_local"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the graph.
+
+    `name`: default absolute topic name. `type`: ``pkg/msg/Type``. `publisher`: node (executable)
+    that publishes it. `depth`: history depth (reliable, keep-last). `durability`: see
+    :class:`Durability`.
+    """
+
+    name: str
+    type: str
+    publisher: str
+    depth: int = 10
+    durability: Durability = Durability.VOLATILE
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "bridge")
+JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", "bridge")
+ODOM = Topic("/odom", "nav_msgs/msg/Odometry", "bridge")
+GROUND_TRUTH_ODOM = Topic("/ground_truth/odom", "nav_msgs/msg/Odometry", "bridge")
+REFERENCE_END_EFFECTOR = Topic(
+    "/mm/reference/end_effector", "geometry_msgs/msg/PointStamped", "trajectory_generator"
+)
+REFERENCE_PLATFORM = Topic(
+    "/mm/reference/platform", "trajectory_msgs/msg/MultiDOFJointTrajectory", "trajectory_generator"
+)
+REFERENCE_ARM = Topic("/mm/reference/arm", "trajectory_msgs/msg/JointTrajectory", "trajectory_generator")
+PLATFORM_DESIRED_VELOCITY = Topic(
+    "/mm/platform/desired_velocity", "trajectory_msgs/msg/MultiDOFJointTrajectory", "platform_controller"
+)
+WHEEL_EFFORT = Topic("/mm/platform/wheel_effort", "sensor_msgs/msg/JointState", "platform_controller")
+ARM_EFFORT = Topic("/mm/arm/joint_effort", "sensor_msgs/msg/JointState", "arm_controller")
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "*", depth=100)
+ROBOT_DESCRIPTION = Topic(
+    "/robot_description", "std_msgs/msg/String", "bridge", depth=1, durability=Durability.TRANSIENT_LOCAL
+)
+
+#: Every topic of the contract, in the order data flows through one control tick.
+ALL: tuple[Topic, ...] = (
+    CLOCK,
+    JOINT_STATES,
+    ODOM,
+    GROUND_TRUTH_ODOM,
+    REFERENCE_END_EFFECTOR,
+    REFERENCE_PLATFORM,
+    REFERENCE_ARM,
+    PLATFORM_DESIRED_VELOCITY,
+    WHEEL_EFFORT,
+    ARM_EFFORT,
+    DIAGNOSTICS,
+    ROBOT_DESCRIPTION,
+)
+
+#: Joint names as they appear in the URDF and in every JointState of the graph.
+WHEEL_JOINTS: tuple[str, str] = ("wheel_right_joint", "wheel_left_joint")
+ARM_JOINTS: tuple[str, str, str] = ("arm_joint_1", "arm_joint_2", "arm_joint_3")
+
+#: Frames (REP-105).
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"

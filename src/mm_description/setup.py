@@ -1,0 +1,28 @@
+"""ament_python package mm_description; also installable with pip (`pip install src/mm_description[pip]`)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "mm_description"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    description="Robot model of the Fareh et al. (2019) mobile manipulator: parameters, URDF, kinematics, dynamics.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(exclude=["test"]),
+    include_package_data=True,
+    package_data={package_name: ["urdf/*.urdf"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml", "README.md"]),
+        (f"share/{package_name}/urdf", glob("mm_description/urdf/*")),
+    ],
+    # A ROS 2 install provides these through package.xml (rosdep); pip users get them here.
+    install_requires=["setuptools"],
+    extras_require={"pip": ["numpy", "pin", "PyYAML"]},
+    zip_safe=False,
+    entry_points={"console_scripts": []},
+)

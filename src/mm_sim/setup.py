@@ -1,0 +1,28 @@
+"""ament_python package mm_sim; also installable with pip (`pip install src/mm_sim[pip]`)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "mm_sim"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    description="PyBullet and exact-model plants with emulated hardware behind an rclpy bridge node.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(exclude=["test"]),
+    include_package_data=True,
+    package_data={package_name: ["presets/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml", "README.md"]),
+        (f"share/{package_name}/presets", glob("mm_sim/presets/*")),
+    ],
+    # A ROS 2 install provides these through package.xml (rosdep); pip users get them here.
+    install_requires=["setuptools"],
+    extras_require={"pip": ["numpy", "pybullet", "PyYAML", "mm_description"]},
+    zip_safe=False,
+    entry_points={"console_scripts": []},
+)

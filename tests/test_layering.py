@@ -1,0 +1,59 @@
+"""House rule: the maths imports no ROS. Only node shells and message conversions may."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ROS_MODULES = {"rclpy", "std_msgs", "sensor_msgs", "nav_msgs", "geometry_msgs", "trajectory_msgs",
+               "rosgraph_msgs", "diagnostic_msgs", "builtin_interfaces", "rosidl_runtime_py", "launch",
+               "launch_ros"}
+#: Package-internal layering: who may import whom (DESIGN.md §2).
+ALLOWED = {
+    "mm_description": set(),
+    "mm_control": {"mm_description"},
+    "mm_sim": {"mm_description"},
+    "mm_bringup": {"mm_description", "mm_control", "mm_sim"},
+}
+
+
+def _is_shell(path: Path) -> bool:
+    parts = path.relative_to(ROOT / "src").parts
+    return "nodes" in parts or path.name in {"conversions.py"} or path.name.endswith("_node.py") \
+        or path.name.endswith(".launch.py")
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def _sources() -> list[Path]:
+    return [p for p in (ROOT / "src").glob("*/*/**/*.py") if "/test/" not in p.as_posix()]
+
+
+def test_there_are_sources_to_check() -> None:
+    assert len(_sources()) >= 5
+
+
+def test_math_modules_import_no_ros() -> None:
+    offenders = {str(p.relative_to(ROOT)): sorted(_imports(p) & ROS_MODULES)
+                 for p in _sources() if not _is_shell(p) and _imports(p) & ROS_MODULES}
+    assert not offenders, f"ROS imports outside node shells/conversions: {offenders}"
+
+
+def test_packages_import_only_what_the_layering_allows() -> None:
+    offenders = {}
+    for p in _sources():
+        package = p.relative_to(ROOT / "src").parts[0]
+        ours = {m for m in _imports(p) if m in ALLOWED} - {package}
+        if ours - ALLOWED[package]:
+            offenders[str(p.relative_to(ROOT))] = sorted(ours - ALLOWED[package])
+    assert not offenders, f"imports that break the layering: {offenders}"
