@@ -3,6 +3,26 @@
 One source of truth for DESIGN.md §3. Nodes take these names as parameters (defaults here);
 the recorder records exactly this list; `mm run` checks every pair of it has matched.
 Types are given as ``pkg/msg/Type`` strings so that this module imports no ROS package.
+
+Message layouts (every stamp is sim time t_k of the control tick the message belongs to):
+
+- ``/joint_states`` (JointState): name = WHEEL_JOINTS + ARM_JOINTS; position [rad] as the sensors
+  report it (wheel encoders, servo counts); velocity [rad/s] as the microcontroller estimates it;
+  effort [N m] the torque applied during the previous tick.
+- ``/odom``, ``/ground_truth/odom`` (Odometry): frame_id ``odom``, child_frame_id ``base_link``; pose
+  of C (z = 0, yaw phi); twist in ``base_link``: linear.x = v, angular.z = w (V of eq. 8).
+- ``/mm/reference/platform`` (MultiDOFJointTrajectory): joint_names = [PLATFORM_JOINT], one point
+  with transforms[0] = (x_r, y_r, 0, yaw phi_r) in ``odom``; velocities[0]: linear.x = v_r,
+  angular.z = w_r; accelerations[0]: linear.x = v_r_dot, angular.z = w_r_dot.
+- ``/mm/reference/arm`` (JointTrajectory): joint_names = ARM_JOINTS, one point with positions q_r_des,
+  velocities q_r_des_dot, accelerations q_r_des_ddot.
+- ``/mm/platform/desired_velocity`` (MultiDOFJointTrajectory): joint_names = [PLATFORM_JOINT], one
+  point: transforms[0] identity; velocities[0]: linear.x = v_des, angular.z = w_des (eq. 17);
+  accelerations[0]: their exact time derivative V_des_dot.
+- ``/mm/platform/wheel_effort`` (JointState): name = WHEEL_JOINTS, effort = [tau_R, tau_L] [N m].
+- ``/mm/arm/joint_effort`` (JointState): name = ARM_JOINTS, effort = [tau_1, tau_2, tau_3] [N m].
+- ``/diagnostics`` (DiagnosticArray): one DiagnosticStatus per node, name = the node name,
+  values = counters (``rejected``, ``rejected.<topic>``, ``ticks``, ...) and monitors (``V3``, ...).
 """
 
 from __future__ import annotations
@@ -74,6 +94,9 @@ ALL: tuple[Topic, ...] = (
 #: Joint names as they appear in the URDF and in every JointState of the graph.
 WHEEL_JOINTS: tuple[str, str] = ("wheel_right_joint", "wheel_left_joint")
 ARM_JOINTS: tuple[str, str, str] = ("arm_joint_1", "arm_joint_2", "arm_joint_3")
+
+#: Name of the platform's "joint" in the MultiDOFJointTrajectory messages.
+PLATFORM_JOINT = "platform"
 
 #: Frames (REP-105).
 ODOM_FRAME = "odom"
