@@ -1,0 +1,976 @@
+"""rosbag2-compatible MCAP bags: write, read, summarize and recover them, without ROS.
+
+A bag is a rosbag2 directory ``DIR/`` holding ``DIR/<name>_0.mcap`` and ``DIR/metadata.yaml``
+(rosbag2 metadata version 8), as DESIGN.md §3 "Recording" and §5 describe, so that ``ros2 bag``,
+Foxglove and the ``rosbags`` library open it:
+
+- MCAP profile ``ros2``; one schema per message type, named ``pkg/msg/Type``, encoding
+  ``ros2msg``, data = the full definition text (:func:`message_definition`);
+- one channel per topic, message encoding ``cdr``, channel metadata ``offered_qos_profiles``
+  (the YAML string rosbag2 writes) and ``topic_type_hash`` (``RIHS01_...``);
+- small chunks: a chunk is closed when it holds `chunk_size` bytes or when `flush_period` seconds
+  of wall time have passed since the last one, and every closed chunk is handed to the operating
+  system at once, so a writer killed with SIGKILL loses at most about `flush_period` seconds;
+  :func:`recover` rebuilds such a bag from its complete chunks;
+- a ``rosbag2`` metadata record (``serialized_metadata``, ``ROS_DISTRO``) inside the MCAP, as
+  rosbag2's MCAP storage plugin writes it.
+
+Messages are stored as the exact CDR bytes given to :meth:`BagWriter.write` (never
+re-serialized). All times are integers in nanoseconds.
+
+This module imports no ROS package: message definitions and type hashes are read from the
+``.msg`` and ``.json`` files under ``$AMENT_PREFIX_PATH/share/<pkg>/msg/``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import struct
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from functools import lru_cache
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Literal, NamedTuple
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Footer, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
+from mcap.writer import Writer as _McapWriter
+
+from mm_description.errors import MmError
+from mm_description.topics import Durability, Topic
+
+__all__ = [
+    "BagDamagedError",
+    "BagError",
+    "BagExistsError",
+    "BagInfo",
+    "BagMessage",
+    "BagUsageError",
+    "BagWriter",
+    "DurabilityPolicy",
+    "History",
+    "Liveliness",
+    "MessageDefinitionError",
+    "QosProfile",
+    "RecoveryReport",
+    "Reliability",
+    "TopicInfo",
+    "bag_info",
+    "dump_offered_qos",
+    "message_definition",
+    "parse_offered_qos",
+    "read_messages",
+    "recover",
+    "type_description_hash",
+]
+
+#: rosbag2 metadata version written to ``metadata.yaml``.
+METADATA_VERSION = 8
+#: MCAP profile of ROS 2 bags.
+PROFILE = "ros2"
+#: Library string in the MCAP header.
+LIBRARY = f"mm_bringup.bag; {LIBRARY_IDENTIFIER}"
+#: ``ros_distro`` written to ``metadata.yaml`` and the ``rosbag2`` MCAP metadata record.
+ROS_DISTRO = "jazzy"
+#: Separator line between the sections of a ``ros2msg`` definition (80 ``=``).
+DEFINITION_SEPARATOR = "=" * 80
+#: Builtin field types of the ``.msg`` language (never dependencies).
+PRIMITIVE_TYPES: frozenset[str] = frozenset(
+    {
+        "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+        "int32", "uint32", "int64", "uint64", "string", "wstring",
+    }
+)
+#: rmw's "infinite" duration, as rosbag2 writes it into ``offered_qos_profiles`` [ns].
+INFINITE_DURATION_NS = 9223372036854775807
+_MAX_DEFINITION_DEPTH = 50
+_NAME = r"[A-Za-z][A-Za-z0-9_]*"
+_TYPE_RE = re.compile(rf"^(?:({_NAME})/)?(?:(msg)/)?({_NAME})$")
+_FULL_TYPE_RE = re.compile(rf"^({_NAME})/(?:({_NAME})/)?({_NAME})$")
+_MCAP_SUFFIX = "_0.mcap"
+
+
+# --------------------------------------------------------------------------------------- errors
+
+
+class BagError(MmError, OSError):
+    """A bag cannot be written, read or recovered."""
+
+
+class BagExistsError(BagError, FileExistsError):
+    """The output directory of a new bag exists and is not empty."""
+
+
+class BagDamagedError(BagError):
+    """A bag has no summary or no ``metadata.yaml`` (its writer was killed): run :func:`recover`."""
+
+
+class BagUsageError(BagError, ValueError):
+    """A call is invalid: closed writer, topic registered with another type, bad time or data."""
+
+
+class MessageDefinitionError(BagError, LookupError):
+    """A message type's ``.msg`` file is missing from the ament index, or cannot be parsed."""
+
+
+# ---------------------------------------------------------------------- message definitions
+
+
+def _ament_prefixes() -> tuple[Path, ...]:
+    """Prefixes of ``$AMENT_PREFIX_PATH``, in order (empty entries dropped)."""
+    return tuple(Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p)
+
+
+def _split_type(type_name: str) -> tuple[str, str, str]:
+    """``pkg/msg/Type`` or ``pkg/Type`` → ``(pkg, "msg", Type)``; anything else is an error."""
+    match = _FULL_TYPE_RE.match(type_name)
+    if match is None:
+        raise MessageDefinitionError(
+            f"message type {type_name!r} is not of the form 'pkg/msg/Type' or 'pkg/Type'"
+        )
+    package, namespace, name = match.group(1), match.group(2) or "msg", match.group(3)
+    if namespace != "msg":
+        raise MessageDefinitionError(f"message type {type_name!r}: only 'msg' interfaces are bags' types")
+    return package, namespace, name
+
+
+def _find_share_file(package: str, relative: str, prefixes: tuple[Path, ...]) -> Path | None:
+    """First ``<prefix>/share/<package>/<relative>`` that exists, or None."""
+    for prefix in prefixes:
+        candidate = prefix / "share" / package / relative
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+@lru_cache(maxsize=512)
+def _load_msg(package: str, name: str, prefixes: tuple[Path, ...]) -> tuple[str, tuple[str, ...]]:
+    """Text of ``package/msg/name.msg`` and its dependencies (sorted, ``pkg/Type`` form)."""
+    path = _find_share_file(package, f"msg/{name}.msg", prefixes)
+    if path is None:
+        searched = ", ".join(str(p) for p in prefixes) or "(AMENT_PREFIX_PATH is empty)"
+        raise MessageDefinitionError(
+            f"no definition for {package}/msg/{name}: share/{package}/msg/{name}.msg not found "
+            f"under {searched}"
+        )
+    text = path.read_text(encoding="utf-8")
+    dependencies: set[str] = set()
+    for number, raw_line in enumerate(text.splitlines(), start=1):
+        line = raw_line.strip()
+        if not line or line.startswith("#"):
+            continue
+        type_token = line.split(None, 1)[0]
+        # Arrays (T[], T[3], T[<=3]) and bounded strings (string<=8, string<=8[2]) keep only T.
+        base = type_token.split("[", 1)[0].split("<=", 1)[0]
+        if base in PRIMITIVE_TYPES:
+            continue
+        match = _TYPE_RE.match(base)
+        if match is None:
+            raise MessageDefinitionError(f"{path}:{number}: cannot read field type {type_token!r}")
+        dep_package, dep_name = match.group(1), match.group(3)
+        if dep_package is None:
+            # A bare name refers to the same package; ROS 1 style "Header" means std_msgs/Header.
+            if dep_name == "Header" and _find_share_file(package, "msg/Header.msg", prefixes) is None:
+                dep_package = "std_msgs"
+            else:
+                dep_package = package
+        dependencies.add(f"{dep_package}/{dep_name}")
+    return text, tuple(sorted(dependencies))
+
+
+def message_definition(type_name: str, *, prefixes: Sequence[str | os.PathLike[str]] | None = None) -> str:
+    """Full ``ros2msg`` definition text of `type_name`, exactly as rosbag2 writes it.
+
+    The type's ``.msg`` text comes first; then, depth first and each once, every dependency:
+    a newline, a line of 80 ``=``, ``MSG: pkg/Type`` and that type's ``.msg`` text (dependencies
+    of one type in sorted order, as rosbag2's ``LocalMessageDefinitionSource`` does). Builtin
+    types (``uint8``, ``string``, ``wstring``...), arrays (``T[]``, ``T[3]``, ``T[<=3]``),
+    bounded strings (``string<=8``), constants (``uint8 BOX=1``) and default values
+    (``bool read_only false``) are not dependencies.
+
+    `type_name`: ``pkg/msg/Type`` (or ``pkg/Type``). `prefixes`: install prefixes to search
+    ``share/<pkg>/msg/`` in; default ``$AMENT_PREFIX_PATH``.
+
+    Raises :class:`MessageDefinitionError` if a ``.msg`` file is missing or unreadable.
+    """
+    roots = _ament_prefixes() if prefixes is None else tuple(Path(p) for p in prefixes)
+    package, _, name = _split_type(type_name)
+    seen: set[str] = set()
+
+    def append_recursive(pkg: str, msg: str, depth: int) -> str:
+        if depth <= 0:
+            raise MessageDefinitionError(f"definition of {type_name} nests deeper than {_MAX_DEFINITION_DEPTH}")
+        text, dependencies = _load_msg(pkg, msg, roots)
+        parts = [text]
+        for dependency in dependencies:
+            if dependency in seen:
+                continue
+            seen.add(dependency)
+            dep_package, dep_name = dependency.split("/")
+            parts.append(f"\n{DEFINITION_SEPARATOR}\nMSG: {dependency}\n")
+            parts.append(append_recursive(dep_package, dep_name, depth - 1))
+        return "".join(parts)
+
+    return append_recursive(package, name, _MAX_DEFINITION_DEPTH)
+
+
+def type_description_hash(type_name: str, *, prefixes: Sequence[str | os.PathLike[str]] | None = None) -> str:
+    """REP-2011 type hash ``RIHS01_<64 hex>`` of `type_name`, or ``""`` if it is not installed.
+
+    Read from the ``share/<pkg>/msg/<Type>.json`` file rosidl generates next to the ``.msg``.
+    """
+    roots = _ament_prefixes() if prefixes is None else tuple(Path(p) for p in prefixes)
+    package, namespace, name = _split_type(type_name)
+    path = _find_share_file(package, f"msg/{name}.json", roots)
+    if path is None:
+        return ""
+    try:
+        hashes = json.loads(path.read_text(encoding="utf-8")).get("type_hashes", [])
+    except (OSError, ValueError):
+        return ""
+    wanted = f"{package}/{namespace}/{name}"
+    for entry in hashes:
+        if isinstance(entry, dict) and entry.get("type_name") == wanted:
+            return str(entry.get("hash_string", ""))
+    return ""
+
+
+# ----------------------------------------------------------------------------------------- QoS
+
+
+class History(Enum):
+    """rmw history policy (``rmw_qos_history_policy_e`` numbering)."""
+
+    SYSTEM_DEFAULT = 0
+    KEEP_LAST = 1
+    KEEP_ALL = 2
+    UNKNOWN = 3
+
+
+class Reliability(Enum):
+    """rmw reliability policy (``rmw_qos_reliability_policy_e`` numbering)."""
+
+    SYSTEM_DEFAULT = 0
+    RELIABLE = 1
+    BEST_EFFORT = 2
+    UNKNOWN = 3
+    BEST_AVAILABLE = 4
+
+
+class DurabilityPolicy(Enum):
+    """rmw durability policy (``rmw_qos_durability_policy_e`` numbering)."""
+
+    SYSTEM_DEFAULT = 0
+    TRANSIENT_LOCAL = 1
+    VOLATILE = 2
+    UNKNOWN = 3
+    BEST_AVAILABLE = 4
+
+
+class Liveliness(Enum):
+    """rmw liveliness policy (``rmw_qos_liveliness_policy_e`` numbering)."""
+
+    SYSTEM_DEFAULT = 0
+    AUTOMATIC = 1
+    MANUAL_BY_NODE = 2
+    MANUAL_BY_TOPIC = 3
+    UNKNOWN = 4
+    BEST_AVAILABLE = 5
+
+
+@dataclass(frozen=True)
+class QosProfile:
+    """QoS offered by one publisher of a topic, as rosbag2 stores it (metadata version 8).
+
+    `depth`: history depth [messages]. `deadline_ns`, `lifespan_ns`,
+    `liveliness_lease_duration_ns`: [ns], :data:`INFINITE_DURATION_NS` meaning "infinite".
+    """
+
+    history: History = History.KEEP_LAST
+    depth: int = 10
+    reliability: Reliability = Reliability.RELIABLE
+    durability: DurabilityPolicy = DurabilityPolicy.VOLATILE
+    deadline_ns: int = INFINITE_DURATION_NS
+    lifespan_ns: int = INFINITE_DURATION_NS
+    liveliness: Liveliness = Liveliness.AUTOMATIC
+    liveliness_lease_duration_ns: int = INFINITE_DURATION_NS
+    avoid_ros_namespace_conventions: bool = False
+
+    def __post_init__(self) -> None:
+        if self.depth < 0:
+            raise BagUsageError(f"QosProfile.depth = {self.depth!r} is invalid; allowed: >= 0")
+        for name in ("deadline_ns", "lifespan_ns", "liveliness_lease_duration_ns"):
+            value = getattr(self, name)
+            if not 0 <= value <= INFINITE_DURATION_NS:
+                raise BagUsageError(f"QosProfile.{name} = {value!r} is invalid; allowed: [0, 2^63 - 1] ns")
+
+    @classmethod
+    def from_topic(cls, topic: Topic) -> QosProfile:
+        """The QoS the contract (``mm_description.topics``) gives `topic`'s publishers."""
+        durability = (
+            DurabilityPolicy.TRANSIENT_LOCAL
+            if topic.durability is Durability.TRANSIENT_LOCAL
+            else DurabilityPolicy.VOLATILE
+        )
+        return cls(depth=topic.depth, durability=durability)
+
+    def to_dict(self) -> dict[str, object]:
+        """The mapping rosbag2 writes for one profile (enums as integers, durations as sec/nsec)."""
+
+        def duration(ns: int) -> dict[str, int]:
+            return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+        return {
+            "history": self.history.value,
+            "depth": self.depth,
+            "reliability": self.reliability.value,
+            "durability": self.durability.value,
+            "deadline": duration(self.deadline_ns),
+            "lifespan": duration(self.lifespan_ns),
+            "liveliness": self.liveliness.value,
+            "liveliness_lease_duration": duration(self.liveliness_lease_duration_ns),
+            "avoid_ros_namespace_conventions": self.avoid_ros_namespace_conventions,
+        }
+
+
+def dump_offered_qos(profiles: Sequence[QosProfile]) -> str:
+    """The ``offered_qos_profiles`` YAML string of rosbag2 metadata version 8 (``""`` if none)."""
+    if not profiles:
+        return ""
+    return yaml.safe_dump([p.to_dict() for p in profiles], sort_keys=False, default_flow_style=False).strip()
+
+
+def _enum_value(enum: type[Enum], value: object, default: Enum) -> Enum:
+    """Enum member from rosbag2's integer (v8) or lowercase name (v9) form; `default` if unknown."""
+    try:
+        if isinstance(value, bool):
+            return default
+        if isinstance(value, int):
+            return enum(value)
+        if isinstance(value, str):
+            return enum[value.upper()]
+    except (KeyError, ValueError):
+        return default
+    return default
+
+
+def _duration_ns(value: object) -> int:
+    if isinstance(value, dict):
+        sec, nsec = value.get("sec", 0), value.get("nsec", 0)
+        if isinstance(sec, int) and isinstance(nsec, int):
+            return max(0, min(INFINITE_DURATION_NS, sec * 1_000_000_000 + nsec))
+    return INFINITE_DURATION_NS
+
+
+def parse_offered_qos(text: str | Sequence[dict[str, object]]) -> list[QosProfile]:
+    """Profiles of an ``offered_qos_profiles`` entry (v8 YAML string or v9 list); ``[]`` if empty.
+
+    Raises :class:`BagError` if the YAML cannot be parsed.
+    """
+    if not text:
+        return []
+    if isinstance(text, str):
+        try:
+            items = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise BagError(f"offered_qos_profiles is not valid YAML: {exc}") from exc
+    else:
+        items = list(text)
+    if not isinstance(items, list):
+        raise BagError(f"offered_qos_profiles must be a list of profiles, got {type(items).__name__}")
+    profiles = []
+    for item in items:
+        if not isinstance(item, dict):
+            raise BagError(f"offered_qos_profiles entry must be a mapping, got {item!r}")
+        depth = item.get("depth", 0)
+        profiles.append(
+            QosProfile(
+                history=_enum_value(History, item.get("history"), History.UNKNOWN),  # type: ignore[arg-type]
+                depth=depth if isinstance(depth, int) and depth >= 0 else 0,
+                reliability=_enum_value(Reliability, item.get("reliability"), Reliability.UNKNOWN),  # type: ignore[arg-type]
+                durability=_enum_value(DurabilityPolicy, item.get("durability"), DurabilityPolicy.UNKNOWN),  # type: ignore[arg-type]
+                deadline_ns=_duration_ns(item.get("deadline")),
+                lifespan_ns=_duration_ns(item.get("lifespan")),
+                liveliness=_enum_value(Liveliness, item.get("liveliness"), Liveliness.UNKNOWN),  # type: ignore[arg-type]
+                liveliness_lease_duration_ns=_duration_ns(item.get("liveliness_lease_duration")),
+                avoid_ros_namespace_conventions=bool(item.get("avoid_ros_namespace_conventions", False)),
+            )
+        )
+    return profiles
+
+
+# -------------------------------------------------------------------------------------- writer
+
+
+@dataclass
+class _TopicEntry:
+    name: str
+    type: str
+    channel_id: int
+    offered_qos_profiles: str
+    type_description_hash: str
+    serialization_format: str
+    message_count: int = 0
+
+
+Compression = Literal["zstd", "lz4", "none"]
+_COMPRESSION: dict[str, CompressionType] = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+
+
+class BagWriter:
+    """Writes one rosbag2 directory: ``path/<name>_0.mcap`` and, on :meth:`close`, ``metadata.yaml``.
+
+    Use it as a context manager (``with BagWriter(path) as bag: bag.write(...)``); leaving the
+    block, also by an exception, finalizes the bag. Not thread-safe: call it from one thread.
+
+    `path`: bag directory; created; must not exist or be empty unless `overwrite`.
+    `name`: file stem, default the directory's name (rosbag2's convention).
+    `chunk_size`: a chunk is closed when its messages reach this many bytes [B].
+    `flush_period`: a chunk is also closed at the first :meth:`write` or :meth:`flush` at least
+    this long after the previous one [s, wall clock]; with a periodic :meth:`flush` this bounds
+    what a SIGKILL loses to about `flush_period`.
+    `compression`: chunk compression. `ros_distro`: written into the metadata.
+    `clock`: monotonic wall clock [s], replaceable for tests.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        name: str | None = None,
+        chunk_size: int = 256 * 1024,
+        flush_period: float = 1.0,
+        compression: Compression = "zstd",
+        overwrite: bool = False,
+        ros_distro: str = ROS_DISTRO,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if chunk_size <= 0:
+            raise BagUsageError(f"chunk_size = {chunk_size!r} is invalid; allowed: > 0 bytes")
+        if not flush_period > 0:
+            raise BagUsageError(f"flush_period = {flush_period!r} is invalid; allowed: > 0 s")
+        if compression not in _COMPRESSION:
+            raise BagUsageError(f"compression = {compression!r} is invalid; allowed: {sorted(_COMPRESSION)}")
+        self._path = Path(path)
+        self._name = name if name is not None else self._path.resolve().name
+        if not self._name or "/" in self._name:
+            raise BagUsageError(f"name = {self._name!r} is invalid; allowed: a non-empty file stem")
+        if self._path.exists():
+            if not self._path.is_dir():
+                raise BagExistsError(f"{self._path} exists and is not a directory")
+            if any(self._path.iterdir()):
+                if not overwrite:
+                    raise BagExistsError(f"{self._path} exists and is not empty; not overwriting a bag")
+                for child in self._path.iterdir():
+                    if child.is_dir() and not child.is_symlink():
+                        shutil.rmtree(child)
+                    else:
+                        child.unlink()
+        try:
+            self._path.mkdir(parents=True, exist_ok=True)
+            self._file: IO[bytes] = open(self._path / f"{self._name}{_MCAP_SUFFIX}", "xb")  # noqa: SIM115
+        except OSError as exc:
+            raise BagError(f"cannot create bag {self._path}: {exc}") from exc
+        self._chunk_size = chunk_size
+        self._flush_period = flush_period
+        self._ros_distro = ros_distro
+        self._clock = clock
+        self._mcap = _McapWriter(
+            self._file,
+            chunk_size=2**62,  # chunks are closed here, by size and time, never by the library
+            compression=_COMPRESSION[compression],
+        )
+        self._mcap.start(profile=PROFILE, library=LIBRARY)
+        self._file.flush()
+        self._schemas: dict[str, int] = {}
+        self._topics: dict[str, _TopicEntry] = {}
+        self._pending_bytes = 0
+        self._last_flush = clock()
+        self._start_ns: int | None = None
+        self._end_ns: int | None = None
+        self._message_count = 0
+        self._closed = False
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def path(self) -> Path:
+        """The bag directory."""
+        return self._path
+
+    @property
+    def mcap_path(self) -> Path:
+        """The MCAP file inside the bag directory."""
+        return self._path / f"{self._name}{_MCAP_SUFFIX}"
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, per topic (every registered topic, zeros included)."""
+        return {name: entry.message_count for name, entry in self._topics.items()}
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far, all topics."""
+        return self._message_count
+
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has run."""
+        return self._closed
+
+    # ------------------------------------------------------------------ writing
+
+    def add_topic(
+        self,
+        topic: str,
+        type_name: str,
+        *,
+        offered_qos_profiles: Sequence[QosProfile] | str = (),
+        message_definition_text: str | None = None,
+        type_hash: str | None = None,
+        serialization_format: str = "cdr",
+    ) -> None:
+        """Register `topic` of type `type_name` (``pkg/msg/Type``): an MCAP schema and channel.
+
+        Registering a topic again with the same type is a no-op; with another type it raises
+        :class:`BagUsageError`. `offered_qos_profiles`: profiles, or the YAML string as found in
+        another bag. `message_definition_text`: default :func:`message_definition`.
+        `type_hash`: default :func:`type_description_hash` (``""`` if unknown).
+        """
+        self._check_open()
+        existing = self._topics.get(topic)
+        if existing is not None:
+            if existing.type != type_name:
+                raise BagUsageError(
+                    f"topic {topic} is registered with type {existing.type}, not {type_name}"
+                )
+            return
+        if not topic.startswith("/"):
+            raise BagUsageError(f"topic = {topic!r} is invalid; allowed: an absolute name starting with '/'")
+        _split_type(type_name)
+        schema_id = self._schemas.get(type_name)
+        if schema_id is None:
+            text = message_definition(type_name) if message_definition_text is None else message_definition_text
+            schema_id = self._mcap.register_schema(name=type_name, encoding="ros2msg", data=text.encode("utf-8"))
+            self._schemas[type_name] = schema_id
+        qos_text = (
+            offered_qos_profiles if isinstance(offered_qos_profiles, str) else dump_offered_qos(offered_qos_profiles)
+        )
+        digest = type_description_hash(type_name) if type_hash is None else type_hash
+        channel_id = self._mcap.register_channel(
+            topic=topic,
+            message_encoding=serialization_format,
+            schema_id=schema_id,
+            metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
+        )
+        self._topics[topic] = _TopicEntry(
+            name=topic,
+            type=type_name,
+            channel_id=channel_id,
+            offered_qos_profiles=qos_text,
+            type_description_hash=digest,
+            serialization_format=serialization_format,
+        )
+
+    def write(
+        self,
+        topic: str,
+        type_name: str,
+        data: bytes | bytearray | memoryview,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """Append one message: its exact serialized bytes `data` (CDR, encapsulation header first).
+
+        `log_time_ns`: time the message was logged [ns] (the recorder uses sim time).
+        `publish_time_ns`: time it was published [ns], default `log_time_ns`.
+        An unregistered topic is registered with :meth:`add_topic` defaults.
+        """
+        self._check_open()
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise BagUsageError(f"data must be bytes, got {type(data).__name__}")
+        for label, value in (("log_time_ns", log_time_ns), ("publish_time_ns", publish_time_ns)):
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**64:
+                raise BagUsageError(f"{label} = {value!r} is invalid; allowed: integer in [0, 2^64) ns")
+        entry = self._topics.get(topic)
+        if entry is None:
+            self.add_topic(topic, type_name)
+            entry = self._topics[topic]
+        elif entry.type != type_name:
+            raise BagUsageError(f"topic {topic} is registered with type {entry.type}, not {type_name}")
+        payload = bytes(data)
+        self._mcap.add_message(
+            channel_id=entry.channel_id,
+            log_time=log_time_ns,
+            data=payload,
+            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+        )
+        entry.message_count += 1
+        self._message_count += 1
+        self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns, log_time_ns)
+        self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
+        self._pending_bytes += len(payload) + 31  # message record overhead
+        if self._pending_bytes >= self._chunk_size or self._clock() - self._last_flush >= self._flush_period:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the chunk in progress (if it holds messages) and hand the file data to the OS.
+
+        After it returns, a SIGKILL of this process loses nothing written so far.
+        """
+        self._check_open()
+        self._mcap.flush()
+        self._pending_bytes = 0
+        self._last_flush = self._clock()
+
+    def maybe_flush(self) -> bool:
+        """:meth:`flush` if `flush_period` has passed since the last flush; True if it did."""
+        if self._closed or self._clock() - self._last_flush < self._flush_period:
+            return False
+        self.flush()
+        return True
+
+    def close(self) -> None:
+        """Finalize: last chunk, ``rosbag2`` metadata record, summary, then ``metadata.yaml``.
+
+        Idempotent.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._mcap.flush()
+            info = self._bagfile_information()
+            serialized = yaml.safe_dump(info, sort_keys=False, default_flow_style=False)
+            self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized, "ROS_DISTRO": self._ros_distro})
+            self._mcap.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        finally:
+            self._file.close()
+        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False, default_flow_style=False)
+        tmp = self._path / "metadata.yaml.tmp"
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            tmp.replace(self._path / "metadata.yaml")
+        except OSError as exc:
+            raise BagError(f"cannot write {self._path / 'metadata.yaml'}: {exc}") from exc
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ internals
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise BagUsageError(f"bag {self._path} is closed")
+
+    def _bagfile_information(self) -> dict[str, object]:
+        """The ``rosbag2_bagfile_information`` mapping of rosbag2 metadata version 8."""
+        start = self._start_ns if self._start_ns is not None else 0
+        duration = (self._end_ns - start) if self._end_ns is not None else 0
+        file_name = self.mcap_path.name
+        return {
+            "version": METADATA_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": self._message_count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": entry.name,
+                        "type": entry.type,
+                        "serialization_format": entry.serialization_format,
+                        "offered_qos_profiles": entry.offered_qos_profiles,
+                        "type_description_hash": entry.type_description_hash,
+                    },
+                    "message_count": entry.message_count,
+                }
+                for entry in self._topics.values()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [file_name],
+            "files": [
+                {
+                    "path": file_name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": self._message_count,
+                }
+            ],
+            "custom_data": {},
+            "ros_distro": self._ros_distro,
+        }
+
+
+# ------------------------------------------------------------------------------------- reading
+
+
+class BagMessage(NamedTuple):
+    """One message of a bag. `log_time_ns`: [ns]. `data`: the exact serialized CDR bytes."""
+
+    topic: str
+    type: str
+    log_time_ns: int
+    data: bytes
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of a bag: name, ``pkg/msg/Type``, message count, QoS YAML, type hash."""
+
+    name: str
+    type: str
+    message_count: int
+    offered_qos_profiles: str = ""
+    type_description_hash: str = ""
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """Summary of a bag (from ``metadata.yaml``). Times in [ns]."""
+
+    path: Path
+    topics: dict[str, TopicInfo]
+    message_count: int
+    start_ns: int
+    duration_ns: int
+    files: tuple[Path, ...]
+
+    @property
+    def end_ns(self) -> int:
+        """Log time of the last message [ns]."""
+        return self.start_ns + self.duration_ns
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Message count per topic."""
+        return {name: topic.message_count for name, topic in self.topics.items()}
+
+    @property
+    def types(self) -> dict[str, str]:
+        """``pkg/msg/Type`` per topic."""
+        return {name: topic.type for name, topic in self.topics.items()}
+
+
+def _load_metadata(bag_dir: Path) -> dict[str, object]:
+    meta_path = bag_dir / "metadata.yaml"
+    if not meta_path.is_file():
+        if any(bag_dir.glob("*.mcap")):
+            raise BagDamagedError(f"{bag_dir} has no metadata.yaml (was its recorder killed?); run recover() on it")
+        raise BagError(f"{bag_dir} is not a bag: no metadata.yaml and no .mcap file")
+    try:
+        document = yaml.safe_load(meta_path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise BagError(f"cannot read {meta_path}: {exc}") from exc
+    info = document.get("rosbag2_bagfile_information") if isinstance(document, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"{meta_path} has no rosbag2_bagfile_information mapping")
+    if info.get("storage_identifier") != "mcap":
+        raise BagError(f"{meta_path}: storage_identifier {info.get('storage_identifier')!r} is not 'mcap'")
+    return info
+
+
+def bag_info(bag_dir: str | os.PathLike[str]) -> BagInfo:
+    """Topics, types, counts, start and duration of the bag in `bag_dir`, from ``metadata.yaml``.
+
+    Raises :class:`BagDamagedError` if the bag has no ``metadata.yaml`` (use :func:`recover`),
+    :class:`BagError` if it is not an MCAP rosbag2 directory.
+    """
+    path = Path(bag_dir)
+    info = _load_metadata(path)
+    topics: dict[str, TopicInfo] = {}
+    for item in info.get("topics_with_message_count") or []:
+        meta = item.get("topic_metadata", {}) if isinstance(item, dict) else {}
+        qos = meta.get("offered_qos_profiles", "")
+        topics[str(meta.get("name"))] = TopicInfo(
+            name=str(meta.get("name")),
+            type=str(meta.get("type")),
+            message_count=int(item.get("message_count", 0)),
+            offered_qos_profiles=qos if isinstance(qos, str) else dump_offered_qos(parse_offered_qos(qos)),
+            type_description_hash=str(meta.get("type_description_hash") or ""),
+        )
+    files = tuple(path / str(f) for f in info.get("relative_file_paths") or [])
+    duration = info.get("duration", {})
+    start = info.get("starting_time", {})
+    return BagInfo(
+        path=path,
+        topics=topics,
+        message_count=int(info.get("message_count", 0)),
+        start_ns=int(start.get("nanoseconds_since_epoch", 0)) if isinstance(start, dict) else 0,
+        duration_ns=int(duration.get("nanoseconds", 0)) if isinstance(duration, dict) else 0,
+        files=files,
+    )
+
+
+def read_messages(
+    bag_dir: str | os.PathLike[str], *, topics: Iterable[str] | None = None
+) -> Iterator[BagMessage]:
+    """Messages of the bag in `bag_dir` in log-time order, as :class:`BagMessage` tuples.
+
+    `topics`: only these topic names (default all). The bytes are exactly those written.
+    Raises :class:`BagDamagedError` if the bag was not finalized (use :func:`recover`).
+    """
+    info = bag_info(bag_dir)
+    wanted = None if topics is None else list(topics)
+    for file_path in info.files:
+        try:
+            stream = open(file_path, "rb")  # noqa: SIM115
+        except OSError as exc:
+            raise BagError(f"cannot open {file_path}: {exc}") from exc
+        with stream:
+            reader = make_reader(stream)
+            try:
+                summary = reader.get_summary()
+            except (McapError, struct.error, ValueError) as exc:
+                raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run recover() on the bag") from exc
+            if summary is None:
+                raise BagDamagedError(f"{file_path} has no summary; run recover() on the bag")
+            try:
+                for schema, channel, message in reader.iter_messages(topics=wanted, log_time_order=True):
+                    yield BagMessage(
+                        topic=channel.topic,
+                        type=schema.name if schema is not None else "",
+                        log_time_ns=message.log_time,
+                        data=message.data,
+                    )
+            except (McapError, struct.error) as exc:
+                raise BagDamagedError(f"{file_path} is damaged: {exc}") from exc
+
+
+# ------------------------------------------------------------------------------------ recovery
+
+
+@dataclass(frozen=True)
+class RecoveryReport:
+    """What :func:`recover` saved.
+
+    `counts`: messages recovered per topic. `message_count`: their total. `was_complete`: the
+    file already had its footer (nothing was lost). `bytes_discarded`: bytes after the last
+    complete record, dropped [B]. `stop_reason`: why reading stopped early, or None.
+    """
+
+    path: Path
+    counts: dict[str, int]
+    message_count: int
+    was_complete: bool
+    bytes_discarded: int
+    stop_reason: str | None = field(default=None)
+
+
+def recover(bag_dir: str | os.PathLike[str], *, keep_original: bool = False) -> RecoveryReport:
+    """Rebuild a bag whose writer was killed: a valid MCAP from every complete chunk + metadata.
+
+    The damaged ``<name>_0.mcap`` (no footer, no summary) is read as a stream; every complete
+    chunk's schemas, channels and messages are rewritten, byte for byte, into a new file that
+    replaces it, and ``metadata.yaml`` is written. A complete bag is rewritten unchanged in
+    content. `keep_original`: keep the damaged file as ``<name>_0.mcap.damaged``.
+
+    Raises :class:`BagError` if `bag_dir` holds no single ``*_0.mcap`` file or its header is
+    unreadable.
+    """
+    path = Path(bag_dir)
+    candidates = sorted(p for p in path.glob(f"*{_MCAP_SUFFIX}") if p.is_file())
+    if len(candidates) != 1:
+        raise BagError(f"{path}: expected exactly one '*{_MCAP_SUFFIX}' file, found {[p.name for p in candidates]}")
+    source = candidates[0]
+    name = source.name[: -len(_MCAP_SUFFIX)]
+    work = path / ".recovering"
+    if work.exists():
+        shutil.rmtree(work)
+    size = source.stat().st_size
+    good_end = 0
+    was_complete = False
+    stop_reason: str | None = None
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    writer = BagWriter(work, name=name, flush_period=3600.0, chunk_size=1024 * 1024)
+    try:
+        with open(source, "rb") as stream:
+            records = StreamReader(stream, validate_crcs=True).records
+            while True:
+                try:
+                    record = next(records)
+                except StopIteration:
+                    break
+                except (McapError, struct.error, ValueError, EOFError) as exc:
+                    stop_reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+                    break
+                good_end = stream.tell()
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                    schema = schemas.get(record.schema_id)
+                    if schema is None:
+                        continue
+                    writer.add_topic(
+                        record.topic,
+                        schema.name,
+                        offered_qos_profiles=record.metadata.get("offered_qos_profiles", ""),
+                        message_definition_text=schema.data.decode("utf-8"),
+                        type_hash=record.metadata.get("topic_type_hash", ""),
+                        serialization_format=record.message_encoding,
+                    )
+                elif isinstance(record, Message):
+                    channel = channels.get(record.channel_id)
+                    if channel is None or channel.schema_id not in schemas:
+                        continue
+                    writer.write(
+                        channel.topic,
+                        schemas[channel.schema_id].name,
+                        record.data,
+                        record.log_time,
+                        record.publish_time,
+                    )
+                elif isinstance(record, Footer):
+                    was_complete = True
+        if stop_reason is None and not was_complete:
+            stop_reason = "end of file before the footer"
+    except BaseException:
+        writer.close()
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    writer.close()
+    if good_end == 0:
+        shutil.rmtree(work, ignore_errors=True)
+        raise BagError(f"{source}: not an MCAP file or header unreadable ({stop_reason})")
+    if keep_original:
+        source.replace(source.with_name(source.name + ".damaged"))
+    (work / source.name).replace(source)
+    (work / "metadata.yaml").replace(path / "metadata.yaml")
+    shutil.rmtree(work, ignore_errors=True)
+    return RecoveryReport(
+        path=path,
+        counts=writer.counts,
+        message_count=writer.message_count,
+        was_complete=was_complete,
+        bytes_discarded=0 if was_complete else size - good_end,
+        stop_reason=None if was_complete else stop_reason,
+    )

@@ -1,0 +1,512 @@
+"""Tests of mm_bringup.bag: rosbag2/MCAP bags that rosbags, mcap and mcap_ros2 open.
+
+Pure: no rclpy. Messages are serialized with rosbags' CDR serializer, which produces the exact
+CDR length (rclpy's serialize_message pads its buffer, DESIGN.md §5).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from mm_bringup import bag
+from mm_bringup.bag import (
+    BagDamagedError,
+    BagError,
+    BagExistsError,
+    BagUsageError,
+    BagWriter,
+    DurabilityPolicy,
+    MessageDefinitionError,
+    QosProfile,
+    bag_info,
+    message_definition,
+    parse_offered_qos,
+    read_messages,
+    recover,
+    type_description_hash,
+)
+from mm_description import topics
+from mm_description.errors import MmError
+
+SEPARATOR = "=" * 80
+
+
+def _venv_prefix() -> Path:
+    """The install prefix holding the ROS message packages (the venv)."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix and (Path(prefix) / "share" / "std_msgs" / "msg" / "Header.msg").is_file():
+            return Path(prefix)
+    return Path(sys.prefix)
+
+
+PREFIX = _venv_prefix()
+
+
+@pytest.fixture(autouse=True)
+def _ament_prefix(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(PREFIX))
+
+
+@pytest.fixture(scope="module")
+def store() -> Typestore:
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _sections(text: str) -> list[tuple[str, str]]:
+    """(name, body) of every section of a ros2msg definition; the first is named ''."""
+    chunks = text.split("\n" + SEPARATOR + "\n")
+    out = [("", chunks[0])]
+    for chunk in chunks[1:]:
+        head, _, body = chunk.partition("\n")
+        assert head.startswith("MSG: ")
+        out.append((head[len("MSG: "):], body))
+    return out
+
+
+# ------------------------------------------------------------------------ message definitions
+
+
+def test_odometry_definition_holds_every_dependency_once_with_its_file_text() -> None:
+    text = message_definition("nav_msgs/msg/Odometry")
+    sections = _sections(text)
+    share = PREFIX / "share"
+    assert sections[0][1] == (share / "nav_msgs/msg/Odometry.msg").read_text()
+    names = [name for name, _ in sections[1:]]
+    assert sorted(names) == sorted(
+        [
+            "builtin_interfaces/Time",
+            "geometry_msgs/Point",
+            "geometry_msgs/Pose",
+            "geometry_msgs/PoseWithCovariance",
+            "geometry_msgs/Quaternion",
+            "geometry_msgs/Twist",
+            "geometry_msgs/TwistWithCovariance",
+            "geometry_msgs/Vector3",
+            "std_msgs/Header",
+        ]
+    )
+    for name, body in sections[1:]:
+        package, type_name = name.split("/")
+        # Each body is the file text; the last one has no trailing separator newline.
+        assert body == (share / package / "msg" / f"{type_name}.msg").read_text()
+    # rosbag2's order: sorted dependencies, depth first.
+    assert names[:2] == ["geometry_msgs/PoseWithCovariance", "geometry_msgs/Pose"]
+    assert names[-2:] == ["std_msgs/Header", "builtin_interfaces/Time"]
+
+
+@pytest.mark.parametrize("type_name", sorted({t.type for t in topics.ALL}))
+def test_definition_of_every_contract_type_reproduces_the_ros_type_hash(type_name: str) -> None:
+    """rosbags parses our text; the RIHS01 hash computed from it equals the one rosidl installed."""
+    types = get_types_from_msg(message_definition(type_name), type_name)
+    parsed = get_typestore(Stores.EMPTY)
+    parsed.register(types)
+    assert type_description_hash(type_name).startswith("RIHS01_")
+    assert parsed.hash_rihs01(type_name) == type_description_hash(type_name)
+
+
+def test_definition_parses_bounded_arrays_constants_defaults_and_bare_names(tmp_path: Path) -> None:
+    msg = tmp_path / "share" / "testpkg" / "msg"
+    msg.mkdir(parents=True)
+    other = tmp_path / "share" / "other_pkg" / "msg"
+    other.mkdir(parents=True)
+    (msg / "A.msg").write_text(
+        "# comment that names Fake/Type and a line\n"
+        "uint8 FOO=1\n"
+        "string BAR='x # not a comment'\n"
+        "string<=10 bounded\n"
+        "string<=5[<=3] bounded_array\n"
+        "wstring w\n"
+        "  B[] bs\n"
+        "B[<=2] bounded_bs\n"
+        "testpkg/C[3] cs\n"
+        "other_pkg/D d  # trailing comment\n"
+        "float64 x 1.5\n"
+        "int32[] ints [1, 2]\n"
+        "Header h\n"
+    )
+    (msg / "B.msg").write_text("C c\nbool flag true\n")
+    (msg / "C.msg").write_text("float32 value\n")
+    (other / "D.msg").write_text("testpkg/C c\n")
+    text = message_definition("testpkg/msg/A", prefixes=[tmp_path, PREFIX])
+    names = [name for name, _ in _sections(text)[1:]]
+    assert names == [
+        "other_pkg/D",
+        "testpkg/C",
+        "std_msgs/Header",
+        "builtin_interfaces/Time",
+        "testpkg/B",
+    ]
+    assert _sections(text)[0][1] == (msg / "A.msg").read_text()
+    # rosbags accepts the result as one self-contained definition.
+    assert "testpkg/msg/A" in get_types_from_msg(text, "testpkg/msg/A")
+
+
+def test_missing_definition_raises_a_lookup_error_naming_the_type(tmp_path: Path) -> None:
+    with pytest.raises(MessageDefinitionError, match="nope_msgs/msg/Thing") as info:
+        message_definition("nope_msgs/msg/Thing", prefixes=[tmp_path])
+    assert isinstance(info.value, LookupError)
+    assert isinstance(info.value, MmError)
+    with pytest.raises(MessageDefinitionError):
+        message_definition("not a type")
+    assert type_description_hash("nope_msgs/msg/Thing") == ""
+
+
+# ----------------------------------------------------------------------------------- writing
+
+
+def _joint_state(store: Typestore, k: int) -> object:
+    JointState = store.types["sensor_msgs/msg/JointState"]
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    return JointState(
+        header=Header(stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000), frame_id=""),
+        name=list(topics.ARM_JOINTS),
+        position=np.array([0.1 * k, -0.2 * k, 0.3 + k], dtype=np.float64),
+        velocity=np.array([1.0, 2.0, 3.0 * k], dtype=np.float64),
+        effort=np.array([], dtype=np.float64),
+    )
+
+
+def _odometry(store: Typestore, k: int) -> object:
+    t = store.types
+    cov = np.arange(36, dtype=np.float64) * k
+    return t["nav_msgs/msg/Odometry"](
+        header=t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=k, nanosec=7), frame_id="odom"),
+        child_frame_id="base_link",
+        pose=t["geometry_msgs/msg/PoseWithCovariance"](
+            pose=t["geometry_msgs/msg/Pose"](
+                position=t["geometry_msgs/msg/Point"](x=1.0 * k, y=2.0, z=0.0),
+                orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+            ),
+            covariance=cov,
+        ),
+        twist=t["geometry_msgs/msg/TwistWithCovariance"](
+            twist=t["geometry_msgs/msg/Twist"](
+                linear=t["geometry_msgs/msg/Vector3"](x=0.5, y=0.0, z=0.0),
+                angular=t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.25 * k),
+            ),
+            covariance=cov[::-1].copy(),
+        ),
+    )
+
+
+def _clock(store: Typestore, ns: int) -> object:
+    t = store.types
+    return t["rosgraph_msgs/msg/Clock"](clock=t["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9))
+
+
+def _ser(store: Typestore, msg: object, type_name: str) -> bytes:
+    return bytes(store.serialize_cdr(msg, type_name))
+
+
+Sent = list[tuple[str, str, int, bytes]]
+
+
+def _write_run(store: Typestore, path: Path, *, steps: int = 50, **options: object) -> Sent:
+    """A small synthetic run: /clock, /joint_states, /odom each step plus one /robot_description."""
+    sent: Sent = []
+    with BagWriter(path, **options) as writer:  # type: ignore[arg-type]
+        for topic in (topics.CLOCK, topics.JOINT_STATES, topics.ODOM, topics.ROBOT_DESCRIPTION):
+            writer.add_topic(topic.name, topic.type, offered_qos_profiles=[QosProfile.from_topic(topic)])
+        urdf = _ser(store, store.types["std_msgs/msg/String"](data="<robot name='mm'/>"), "std_msgs/msg/String")
+        writer.write(topics.ROBOT_DESCRIPTION.name, topics.ROBOT_DESCRIPTION.type, urdf, 0)
+        sent.append((topics.ROBOT_DESCRIPTION.name, topics.ROBOT_DESCRIPTION.type, 0, urdf))
+        for k in range(1, steps + 1):
+            t_ns = k * 10_000_000  # 10 ms steps of sim time
+            for topic, msg in (
+                (topics.CLOCK, _clock(store, t_ns)),
+                (topics.JOINT_STATES, _joint_state(store, k)),
+                (topics.ODOM, _odometry(store, k)),
+            ):
+                data = _ser(store, msg, topic.type)
+                writer.write(topic.name, topic.type, data, t_ns)
+                sent.append((topic.name, topic.type, t_ns, data))
+        assert writer.counts == {
+            topics.CLOCK.name: steps,
+            topics.JOINT_STATES.name: steps,
+            topics.ODOM.name: steps,
+            topics.ROBOT_DESCRIPTION.name: 1,
+        }
+    return sent
+
+
+def test_written_bag_opens_with_rosbags_anyreader_and_deserializes(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "run"
+    sent = _write_run(store, path)
+    with AnyReader([path]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == {
+            topics.CLOCK.name: topics.CLOCK.type,
+            topics.JOINT_STATES.name: topics.JOINT_STATES.type,
+            topics.ODOM.name: topics.ODOM.type,
+            topics.ROBOT_DESCRIPTION.name: topics.ROBOT_DESCRIPTION.type,
+        }
+        got = [(c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in reader.messages()]
+        assert sorted(got) == sorted(sent)
+        for connection, _, raw in reader.messages(connections=[c for c in reader.connections if c.topic == "/odom"]):
+            odom = reader.deserialize(raw, connection.msgtype)
+            assert odom.child_frame_id == "base_link"
+            assert odom.pose.pose.position.x == float(odom.header.stamp.sec)
+        durability = {
+            c.topic: c.ext.offered_qos_profiles[0].durability.name for c in reader.connections  # type: ignore[union-attr]
+        }
+        assert durability[topics.ROBOT_DESCRIPTION.name] == "TRANSIENT_LOCAL"
+        assert durability[topics.ODOM.name] == "VOLATILE"
+        assert {c.topic: c.digest for c in reader.connections}[topics.ODOM.name] == type_description_hash(
+            topics.ODOM.type
+        )
+
+
+def test_written_bag_opens_with_mcap_reader_and_mcap_ros2_decoder(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "run"
+    sent = _write_run(store, path)
+    mcap_file = path / "run_0.mcap"
+    with mcap_file.open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == "ros2"
+        assert "mm_bringup" in header.library
+        summary = reader.get_summary()
+        assert summary is not None
+        assert {s.name: s.encoding for s in summary.schemas.values()} == {
+            t.type: "ros2msg" for t in (topics.CLOCK, topics.JOINT_STATES, topics.ODOM, topics.ROBOT_DESCRIPTION)
+        }
+        for schema in summary.schemas.values():
+            assert schema.data.decode() == message_definition(schema.name)
+        for channel in summary.channels.values():
+            assert channel.message_encoding == "cdr"
+            assert parse_offered_qos(channel.metadata["offered_qos_profiles"])[0].depth >= 1
+            assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+        assert summary.statistics is not None
+        assert summary.statistics.message_count == len(sent)
+        metadata = list(reader.iter_metadata())
+        assert [m.name for m in metadata] == ["rosbag2"]
+        assert metadata[0].metadata["ROS_DISTRO"] == "jazzy"
+        inner = yaml.safe_load(metadata[0].metadata["serialized_metadata"])
+        assert inner["message_count"] == len(sent)
+        decoded = [
+            (channel.topic, message.log_time, ros_msg)
+            for _, channel, message, ros_msg in reader.iter_decoded_messages(topics=["/joint_states"])
+        ]
+    assert len(decoded) == 50
+    for k, (topic, log_time, ros_msg) in enumerate(decoded, start=1):
+        assert topic == "/joint_states"
+        assert log_time == k * 10_000_000
+        assert list(ros_msg.name) == list(topics.ARM_JOINTS)
+        assert list(ros_msg.position) == pytest.approx([0.1 * k, -0.2 * k, 0.3 + k])
+
+
+def test_metadata_yaml_is_rosbag2_version_8_with_matching_counts(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "run"
+    sent = _write_run(store, path, steps=20)
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 8
+    assert info["storage_identifier"] == "mcap"
+    assert info["relative_file_paths"] == ["run_0.mcap"]
+    assert info["message_count"] == len(sent) == 61
+    assert info["starting_time"]["nanoseconds_since_epoch"] == 0
+    assert info["duration"]["nanoseconds"] == 20 * 10_000_000
+    assert info["compression_format"] == "" and info["compression_mode"] == ""
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    assert counts == {"/clock": 20, "/joint_states": 20, "/odom": 20, "/robot_description": 1}
+    for entry in info["topics_with_message_count"]:
+        meta = entry["topic_metadata"]
+        assert meta["serialization_format"] == "cdr"
+        assert isinstance(meta["offered_qos_profiles"], str)
+        assert meta["type_description_hash"] == type_description_hash(meta["type"])
+    assert info["files"] == [
+        {
+            "path": "run_0.mcap",
+            "starting_time": {"nanoseconds_since_epoch": 0},
+            "duration": {"nanoseconds": 200_000_000},
+            "message_count": 61,
+        }
+    ]
+    summary = bag_info(path)
+    assert summary.counts == counts
+    assert summary.types["/odom"] == "nav_msgs/msg/Odometry"
+    assert (summary.start_ns, summary.duration_ns, summary.end_ns) == (0, 200_000_000, 200_000_000)
+    assert summary.message_count == 61
+
+
+def test_read_messages_yields_exact_bytes_in_log_time_order(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "shuffled"
+    type_name = topics.CLOCK.type
+    times = [50, 10, 40, 20, 30, 0]
+    with BagWriter(path, chunk_size=64) as writer:  # several chunks, out of order
+        for t_ns in times:
+            writer.write("/clock", type_name, _ser(store, _clock(store, t_ns), type_name), t_ns)
+        writer.write("/other", "std_msgs/msg/String", _ser(store, store.types["std_msgs/msg/String"](data="x"), "std_msgs/msg/String"), 25)
+    got = list(read_messages(path))
+    assert [m.log_time_ns for m in got] == [0, 10, 20, 25, 30, 40, 50]
+    clocks = list(read_messages(path, topics=["/clock"]))
+    assert [m.log_time_ns for m in clocks] == sorted(times)
+    for message in clocks:
+        assert message.type == type_name
+        assert message.data == _ser(store, _clock(store, message.log_time_ns), type_name)
+        decoded = store.deserialize_cdr(message.data, type_name)
+        assert decoded.clock.nanosec == message.log_time_ns  # type: ignore[attr-defined]
+
+
+def test_chunks_close_by_size_and_by_wall_time(store: Typestore, tmp_path: Path) -> None:
+    now = [0.0]
+    data = _ser(store, _clock(store, 1), topics.CLOCK.type)
+    path = tmp_path / "timed"
+    writer = BagWriter(path, chunk_size=10**9, flush_period=1.0, clock=lambda: now[0])
+    for k in range(10):
+        writer.write("/clock", topics.CLOCK.type, data, k)
+    # Nothing flushed yet: a copy of the file made now recovers no message.
+    snapshot = tmp_path / "snapshot"
+    snapshot.mkdir()
+    shutil.copy(writer.mcap_path, snapshot / "snapshot_0.mcap")
+    assert recover(snapshot).message_count == 0
+    now[0] = 1.5  # more than flush_period later: the next write closes the chunk
+    writer.write("/clock", topics.CLOCK.type, data, 10)
+    shutil.rmtree(snapshot)
+    snapshot.mkdir()
+    shutil.copy(writer.mcap_path, snapshot / "snapshot_0.mcap")
+    report = recover(snapshot)
+    assert report.message_count == 11
+    assert not report.was_complete
+    # A periodic maybe_flush() closes an idle chunk too.
+    writer.write("/clock", topics.CLOCK.type, data, 11)
+    assert not writer.maybe_flush()
+    now[0] = 3.0
+    assert writer.maybe_flush()
+    writer.close()
+    with (path / "timed_0.mcap").open("rb") as stream:
+        assert len(make_reader(stream).get_summary().chunk_indexes) == 2  # type: ignore[union-attr]
+    small = tmp_path / "small"
+    _write_run(store, small, steps=40, chunk_size=2048)
+    with (small / "small_0.mcap").open("rb") as stream:
+        assert len(make_reader(stream).get_summary().chunk_indexes) > 5  # type: ignore[union-attr]
+
+
+def test_writer_rejects_bad_input_and_existing_bags(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "bag"
+    data = _ser(store, _clock(store, 1), topics.CLOCK.type)
+    with BagWriter(path) as writer:
+        writer.write("/clock", topics.CLOCK.type, data, 1)
+        with pytest.raises(BagUsageError, match="registered with type"):
+            writer.write("/clock", "std_msgs/msg/String", data, 2)
+        with pytest.raises(BagUsageError, match="log_time_ns"):
+            writer.write("/clock", topics.CLOCK.type, data, -1)
+        with pytest.raises(BagUsageError, match="bytes"):
+            writer.write("/clock", topics.CLOCK.type, "text", 3)  # type: ignore[arg-type]
+        with pytest.raises(BagUsageError, match="absolute"):
+            writer.add_topic("clock", topics.CLOCK.type)
+        with pytest.raises(MessageDefinitionError):
+            writer.add_topic("/x", "nope_msgs/msg/Thing")
+        assert writer.counts == {"/clock": 1}
+    with pytest.raises(BagUsageError, match="closed"):
+        writer.write("/clock", topics.CLOCK.type, data, 4)
+    writer.close()  # idempotent
+    with pytest.raises(BagExistsError) as info:
+        BagWriter(path)
+    assert isinstance(info.value, FileExistsError) and isinstance(info.value, MmError)
+    with pytest.raises(BagUsageError, match="chunk_size"):
+        BagWriter(tmp_path / "other", chunk_size=0)
+    with BagWriter(path, overwrite=True) as writer:
+        pass
+    assert bag_info(path).message_count == 0
+    assert list(read_messages(path)) == []
+
+
+def test_an_empty_bag_opens_with_anyreader(tmp_path: Path) -> None:
+    path = tmp_path / "empty"
+    with BagWriter(path) as writer:
+        writer.add_topic("/clock", topics.CLOCK.type)
+    with AnyReader([path]) as reader:
+        assert [c.topic for c in reader.connections] == ["/clock"]
+        assert list(reader.messages()) == []
+
+
+# ---------------------------------------------------------------------------------- recovery
+
+
+def _complete_chunk_messages(mcap_file: Path, cut: int) -> int:
+    """Messages in the chunks of `mcap_file` that end at or before byte `cut` (an independent count)."""
+    total = 0
+    with mcap_file.open("rb") as stream:
+        for record in StreamReader(stream, emit_chunks=True).records:
+            if isinstance(record, Chunk) and stream.tell() <= cut:
+                total += sum(isinstance(r, Message) for r in breakup_chunk(record))
+    return total
+
+
+def _iter_truncations(length: int) -> Iterator[int]:
+    yield length // 2
+    yield length * 3 // 4
+
+
+def test_recover_rebuilds_a_truncated_bag_from_every_complete_chunk(store: Typestore, tmp_path: Path) -> None:
+    original = tmp_path / "original"
+    sent = _write_run(store, original, steps=200, chunk_size=4096)
+    mcap_file = original / "original_0.mcap"
+    length = mcap_file.stat().st_size
+    for cut in _iter_truncations(length):
+        damaged = tmp_path / f"killed_{cut}"
+        damaged.mkdir()
+        target = damaged / f"killed_{cut}_0.mcap"
+        target.write_bytes(mcap_file.read_bytes()[:cut])  # no footer, no summary, no metadata.yaml
+        with pytest.raises(BagDamagedError):
+            bag_info(damaged)
+        expected = _complete_chunk_messages(mcap_file, cut)
+        assert 0 < expected < len(sent)
+        report = recover(damaged)
+        assert report.message_count == expected
+        assert not report.was_complete
+        assert 0 < report.bytes_discarded < length
+        assert sum(report.counts.values()) == expected
+        assert not (damaged / ".recovering").exists()
+        # The recovered bag is the exact prefix of what was written, and rosbags opens it.
+        with AnyReader([damaged]) as reader:
+            got = [(c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in reader.messages()]
+            for connection, _, raw in reader.messages():
+                reader.deserialize(raw, connection.msgtype)
+        assert sorted(got) == sorted(sent[:expected])
+        assert bag_info(damaged).counts == {k: v for k, v in report.counts.items()}
+        assert bag_info(damaged).message_count == expected
+
+
+def test_recover_keeps_a_complete_bag_intact(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "whole"
+    sent = _write_run(store, path, steps=30, chunk_size=4096)
+    (path / "metadata.yaml").unlink()
+    report = recover(path, keep_original=True)
+    assert report.was_complete and report.bytes_discarded == 0 and report.stop_reason is None
+    assert report.message_count == len(sent)
+    assert (path / "whole_0.mcap.damaged").is_file()
+    got = [(m.topic, m.type, m.log_time_ns, m.data) for m in read_messages(path)]
+    assert sorted(got) == sorted(sent)
+    assert [m[2] for m in got] == sorted(m[2] for m in sent)
+    qos = parse_offered_qos(bag_info(path).topics["/robot_description"].offered_qos_profiles)
+    assert qos[0].durability is DurabilityPolicy.TRANSIENT_LOCAL
+
+
+def test_recover_refuses_what_is_not_a_bag(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="exactly one"):
+        recover(tmp_path)
+    (tmp_path / "junk_0.mcap").write_bytes(b"not an mcap file at all")
+    with pytest.raises(BagError):
+        recover(tmp_path)
+
+
+def test_error_classes_derive_from_mm_error_and_builtins() -> None:
+    assert issubclass(bag.BagError, MmError) and issubclass(bag.BagError, OSError)
+    assert issubclass(bag.BagUsageError, ValueError)
+    assert issubclass(bag.BagDamagedError, bag.BagError)
