@@ -9,6 +9,8 @@ Message layouts (every stamp is sim time t_k of the control tick the message bel
 - ``/joint_states`` (JointState): name = WHEEL_JOINTS + ARM_JOINTS; position [rad] as the sensors
   report it (wheel encoders, servo counts); velocity [rad/s] as the microcontroller estimates it;
   effort [N m] the torque applied during the previous tick.
+- ``/ground_truth/joint_states`` (JointState): same names, exact positions and velocities, effort =
+  the torque the plant applied (after saturation).
 - ``/odom``, ``/ground_truth/odom`` (Odometry): frame_id ``odom``, child_frame_id ``base_link``; pose
   of C (z = 0, yaw phi); twist in ``base_link``: linear.x = v, angular.z = w (V of eq. 8).
 - ``/mm/reference/platform`` (MultiDOFJointTrajectory): joint_names = [PLATFORM_JOINT], one point
@@ -58,6 +60,8 @@ CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "bridge")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", "bridge")
 ODOM = Topic("/odom", "nav_msgs/msg/Odometry", "bridge")
 GROUND_TRUTH_ODOM = Topic("/ground_truth/odom", "nav_msgs/msg/Odometry", "bridge")
+#: Physics truth of the joints (exact angles and rates), for analysis only; controllers never read it.
+GROUND_TRUTH_JOINT_STATES = Topic("/ground_truth/joint_states", "sensor_msgs/msg/JointState", "bridge")
 REFERENCE_END_EFFECTOR = Topic(
     "/mm/reference/end_effector", "geometry_msgs/msg/PointStamped", "trajectory_generator"
 )
@@ -81,6 +85,7 @@ ALL: tuple[Topic, ...] = (
     JOINT_STATES,
     ODOM,
     GROUND_TRUTH_ODOM,
+    GROUND_TRUTH_JOINT_STATES,
     REFERENCE_END_EFFECTOR,
     REFERENCE_PLATFORM,
     REFERENCE_ARM,
