@@ -1,0 +1,101 @@
+"""The node graph of one run: which processes, which topics each publishes and subscribes.
+
+Pure data (no ROS): `mm run` starts these processes and waits until every endpoint below is
+visible in the ROS graph before the bridge starts stepping; the launch file mirrors it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+from mm_description import topics as T
+
+
+class Controller(Enum):
+    """Which control strategy drives the robot."""
+
+    DECENTRALIZED = "decentralized"
+    COMPUTED_TORQUE = "computed_torque"
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """`node` publishes (`publisher` True) or subscribes to `topic`."""
+
+    topic: str
+    node: str
+    publisher: bool
+
+
+#: Executable (console script) of each node; the node name is the same.
+EXECUTABLES = {
+    "bridge": "bridge",
+    "trajectory_generator": "trajectory_generator",
+    "platform_controller": "platform_controller",
+    "arm_controller": "arm_controller",
+    "computed_torque_controller": "computed_torque_controller",
+    "recorder": "recorder",
+}
+
+
+def node_names(controller: Controller) -> tuple[str, ...]:
+    """The graph's nodes in start order; the bridge last, since it starts the clock."""
+    control = (("platform_controller", "arm_controller") if controller is Controller.DECENTRALIZED
+               else ("computed_torque_controller",))
+    return ("recorder", "trajectory_generator", *control, "bridge")
+
+
+def endpoints(controller: Controller) -> tuple[Endpoint, ...]:
+    """Every publisher/subscriber pair of the contract (DESIGN.md §3) for this controller."""
+    decentralized = controller is Controller.DECENTRALIZED
+    platform_node = "platform_controller" if decentralized else "computed_torque_controller"
+    arm_node = "arm_controller" if decentralized else "computed_torque_controller"
+    controllers = tuple(dict.fromkeys((platform_node, arm_node)))
+    pubs: dict[str, tuple[str, ...]] = {
+        T.CLOCK.name: ("bridge",),
+        T.JOINT_STATES.name: ("bridge",),
+        T.ODOM.name: ("bridge",),
+        T.GROUND_TRUTH_ODOM.name: ("bridge",),
+        T.GROUND_TRUTH_JOINT_STATES.name: ("bridge",),
+        T.ROBOT_DESCRIPTION.name: ("bridge",),
+        T.REFERENCE_END_EFFECTOR.name: ("trajectory_generator",),
+        T.REFERENCE_PLATFORM.name: ("trajectory_generator",),
+        T.REFERENCE_ARM.name: ("trajectory_generator",),
+        T.WHEEL_EFFORT.name: (platform_node,),
+        T.ARM_EFFORT.name: (arm_node,),
+    }
+    subs: dict[str, tuple[str, ...]] = {
+        T.CLOCK.name: ("trajectory_generator", *controllers, "recorder"),
+        T.JOINT_STATES.name: (*controllers, "recorder"),
+        T.ODOM.name: (*controllers, "recorder"),
+        T.GROUND_TRUTH_ODOM.name: ("recorder",),
+        T.GROUND_TRUTH_JOINT_STATES.name: ("recorder",),
+        T.ROBOT_DESCRIPTION.name: ("recorder",),
+        T.REFERENCE_END_EFFECTOR.name: ("recorder",),
+        T.REFERENCE_PLATFORM.name: (platform_node, "recorder"),
+        T.REFERENCE_ARM.name: (*controllers, "recorder"),
+        T.WHEEL_EFFORT.name: ("bridge", "recorder"),
+        T.ARM_EFFORT.name: ("bridge", "recorder"),
+        T.DIAGNOSTICS.name: ("recorder",),
+    }
+    if decentralized:
+        pubs[T.PLATFORM_DESIRED_VELOCITY.name] = ("platform_controller",)
+        subs[T.PLATFORM_DESIRED_VELOCITY.name] = ("arm_controller", "recorder")
+    out = [Endpoint(topic, node, True) for topic, nodes in pubs.items() for node in nodes]
+    out += [Endpoint(topic, node, False) for topic, nodes in subs.items() for node in nodes]
+    return tuple(out)
+
+
+#: Topics published once per control tick, whose bag counts must equal the number of ticks.
+PER_TICK_TOPICS = (
+    T.CLOCK.name, T.JOINT_STATES.name, T.ODOM.name, T.GROUND_TRUTH_ODOM.name, T.GROUND_TRUTH_JOINT_STATES.name,
+    T.REFERENCE_PLATFORM.name, T.REFERENCE_ARM.name, T.REFERENCE_END_EFFECTOR.name,
+    T.WHEEL_EFFORT.name, T.ARM_EFFORT.name,
+)
+
+
+def per_tick_topics(controller: Controller) -> tuple[str, ...]:
+    """PER_TICK_TOPICS plus the desired velocity for the decentralized controller."""
+    extra = (T.PLATFORM_DESIRED_VELOCITY.name,) if controller is Controller.DECENTRALIZED else ()
+    return PER_TICK_TOPICS + extra

@@ -1,0 +1,77 @@
+"""The supervisor: the `mm run` process's own rclpy node, which watches the graph it started.
+
+It waits until every endpoint of the contract is visible in the ROS graph, follows `/clock` for
+the progress bar, and collects the nodes' last `/diagnostics` statuses. It publishes nothing.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from mm_bringup.graph import Endpoint
+from mm_description import topics as T
+
+
+class Supervisor:
+    """A node in the calling process plus its executor; call :meth:`close` when done."""
+
+    def __init__(self, *, name: str = "mm_supervisor") -> None:
+        if not rclpy.ok():
+            rclpy.init(args=None)
+        self.node = Node(name)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.sim_time_s = 0.0
+        self.clock_messages = 0
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(Clock, T.CLOCK.name, self._on_clock,
+                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS.name, self._on_diagnostics, 100)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+        self.clock_messages += 1
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def missing(self, expected: Iterable[Endpoint]) -> list[Endpoint]:
+        """Endpoints of `expected` not (yet) visible in the graph."""
+        out = []
+        cache: dict[tuple[str, bool], set[str]] = {}
+        for ep in expected:
+            key = (ep.topic, ep.publisher)
+            if key not in cache:
+                infos = (self.node.get_publishers_info_by_topic(ep.topic) if ep.publisher
+                         else self.node.get_subscriptions_info_by_topic(ep.topic))
+                cache[key] = {info.node_name for info in infos}
+            if ep.node not in cache[key]:
+                out.append(ep)
+        return out
+
+    def spin_until(self, done: Callable[[], bool], *, timeout_s: float, period_s: float = 0.05,
+                   on_tick: Callable[[], None] | None = None) -> bool:
+        """Spin until `done()` or `timeout_s` of wall time; return whether `done()` became true."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if done():
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            self.executor.spin_once(timeout_sec=period_s)
+            if on_tick is not None:
+                on_tick()
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        rclpy.try_shutdown()

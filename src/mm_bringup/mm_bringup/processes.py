@@ -1,0 +1,158 @@
+"""Process orchestration without `launch`: start the graph's nodes, watch them, stop them cleanly.
+
+Each node is its own OS process running the same executable `ros2 run` would start (the console
+script), with its stdout and stderr written to ``<log_dir>/<name>.log``. The group shares one
+environment: the run's own ``ROS_DOMAIN_ID`` and discovery kept on localhost.
+Pure Python (subprocess, signal); no ROS import.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mm_description.errors import MmError
+
+
+class ProcessError(MmError, RuntimeError):
+    """A node could not be started, or died."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One process of the graph.
+
+    `name`: label used in logs and reports (also the ROS node name). `executable`: console script
+    name (looked up next to the running Python, then on PATH). `ros_args`: what follows
+    ``--ros-args``. `essential`: the run fails when this process exits before it is told to stop.
+    """
+
+    name: str
+    executable: str
+    ros_args: tuple[str, ...] = ()
+    args: tuple[str, ...] = ()
+    essential: bool = True
+
+
+@dataclass
+class RunningNode:
+    spec: NodeSpec
+    process: subprocess.Popen[bytes]
+    log_path: Path
+    stopping: bool = False
+    returncode: int | None = None
+
+    def tail(self, lines: int = 15) -> str:
+        """The last `lines` lines of the node's log."""
+        try:
+            text = self.log_path.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return ""
+        return "\n".join(text.splitlines()[-lines:])
+
+
+def ros_environment(*, domain_id: int, localhost_only: bool = True,
+                    base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for the nodes of one run: its own domain, discovery on loopback by default."""
+    if not 0 <= domain_id <= 232:
+        raise ProcessError(f"ROS_DOMAIN_ID = {domain_id} is invalid; allowed: 0..232")
+    env = dict(os.environ if base is None else base)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    if localhost_only:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    prefix = str(Path(sys.prefix))
+    paths = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if prefix not in paths:
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join([prefix, *paths])
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def find_executable(name: str) -> str:
+    """Path of console script `name`: beside this interpreter (the venv's bin/) first, then PATH."""
+    local = Path(sys.executable).with_name(name)
+    if local.exists():
+        return str(local)
+    found = shutil.which(name)
+    if found is None:
+        raise ProcessError(f"executable {name!r} not found next to {sys.executable} nor on PATH")
+    return found
+
+
+@dataclass
+class ProcessGroup:
+    """The running processes of one graph; a context manager that always stops them."""
+
+    env: dict[str, str]
+    log_dir: Path
+    nodes: dict[str, RunningNode] = field(default_factory=dict)
+
+    def start(self, spec: NodeSpec) -> RunningNode:
+        """Start `spec`'s executable with ``--ros-args -r __node:=<name> <ros_args>``."""
+        if spec.name in self.nodes:
+            raise ProcessError(f"a node named {spec.name!r} is already running")
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{spec.name}.log"
+        cmd = [find_executable(spec.executable), *spec.args, "--ros-args", "-r", f"__node:={spec.name}",
+               *spec.ros_args]
+        log = log_path.open("wb")
+        try:
+            proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, start_new_session=True)
+        except OSError as exc:
+            raise ProcessError(f"cannot start {spec.name} ({cmd[0]}): {exc}") from exc
+        finally:
+            log.close()
+        node = RunningNode(spec, proc, log_path)
+        self.nodes[spec.name] = node
+        return node
+
+    def poll(self) -> list[RunningNode]:
+        """Nodes that have exited since the last poll without being asked to stop."""
+        died = []
+        for node in self.nodes.values():
+            if node.returncode is None:
+                code = node.process.poll()
+                if code is not None:
+                    node.returncode = code
+                    if not node.stopping:
+                        died.append(node)
+        return died
+
+    def stop(self, names: Sequence[str] | None = None, *, timeout_s: float = 10.0) -> dict[str, int]:
+        """Stop nodes: SIGINT, then SIGTERM, then SIGKILL, each after `timeout_s` / 2 of waiting.
+
+        Returns each stopped node's exit code (negative: killed by that signal).
+        """
+        targets = [self.nodes[n] for n in (names or list(self.nodes))]
+        for node in targets:
+            node.stopping = True
+        for sig, wait in ((signal.SIGINT, timeout_s / 2), (signal.SIGTERM, timeout_s / 2), (signal.SIGKILL, 5.0)):
+            alive = [n for n in targets if n.process.poll() is None]
+            if not alive:
+                break
+            for node in alive:
+                try:
+                    node.process.send_signal(sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline and any(n.process.poll() is None for n in alive):
+                time.sleep(0.02)
+        for node in targets:
+            node.returncode = node.process.wait()
+        return {node.spec.name: int(node.returncode) for node in targets if node.returncode is not None}
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
