@@ -27,6 +27,7 @@ by up to 0.27 N on this robot, where the planar and free-flyer roots agree to 1e
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -141,12 +142,12 @@ class Model:
                       pin.FrameType.OP_FRAME)
         )
         self.pin_data: pin.Data = m.createData()
-        self._E = kin.wheel_map(params.r, params.L)
         self._q8 = pin.neutral(m)
-        # Selection of the arm velocities inside Pinocchio's nu (8,); the rest depends on phi.
-        self._P = np.zeros((m.nv, N))
+        # nu = P q_dot: the arm rows are constant, the base and wheel rows depend on phi.
+        self._P_buf = np.zeros((m.nv, N))
+        self._P_dot_buf = np.zeros((m.nv, N))
         for k, i in enumerate(self._iv_arm):
-            self._P[i, P_V + k] = 1.0
+            self._P_buf[i, P_V + k] = 1.0
 
     # -- conversions between the paper's coordinates and Pinocchio's ------------------------------
 
@@ -159,21 +160,32 @@ class Model:
         return q8
 
     def projection(self, q: Array, q_dot: Array) -> tuple[Array, Array]:
-        """P(q) and P_dot(q, q_dot) with nu = P q_dot (8x6 each)."""
-        phi, phi_dot, d = float(q[2]), float(q_dot[2]), self.params.d
-        c, s = np.cos(phi), np.sin(phi)
-        R3T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # odom -> base_link velocities
-        R3T_dot = phi_dot * np.array([[-s, c, 0.0], [-c, -s, 0.0], [0.0, 0.0, 0.0]])
-        T = self._E @ kin.S_pinv(phi, d)
-        T_dot = self._E @ np.diag([1.0, 1.0 / (1.0 + d * d)]) @ kin.S_dot(phi, phi_dot, d).T
-        P = self._P.copy()
-        P_dot = np.zeros_like(P)
+        """P(q) and P_dot(q, q_dot) with nu = P q_dot (8x6 each); fresh arrays."""
+        self._fill_projection(float(q[2]), float(q_dot[2]))
+        return self._P_buf.copy(), self._P_dot_buf.copy()
+
+    def _fill_projection(self, phi: float, phi_dot: float) -> None:
+        """Write P and P_dot into the model's buffers (the hot path: plain floats, no temporaries).
+
+        Base rows: R3^T(phi) (odom velocities to `base_link`). Wheel rows: T = E S_pinv, with
+        S_pinv = diag(1, 1/(1+d^2)) S^T and E = [[1, L], [1, -L]] / r.
+        """
+        p = self.params
+        c, s = math.cos(phi), math.sin(phi)
+        k = 1.0 / (1.0 + p.d * p.d)
+        P, Pd = self._P_buf, self._P_dot_buf
         i = self._iv_base
-        P[i: i + 3, :P_V] = R3T
-        P_dot[i: i + 3, :P_V] = R3T_dot
-        P[self._iv_wheels, :P_V] = T
-        P_dot[self._iv_wheels, :P_V] = T_dot
-        return P, P_dot
+        P[i, 0], P[i, 1], P[i + 1, 0], P[i + 1, 1], P[i + 2, 2] = c, s, -s, c, 1.0
+        Pd[i, 0], Pd[i, 1], Pd[i + 1, 0], Pd[i + 1, 1] = -s * phi_dot, c * phi_dot, -c * phi_dot, -s * phi_dot
+        # second row of S_pinv and its derivative, scaled by L / r; first row scaled by 1 / r
+        row2 = (-p.d * s * k, p.d * c * k, k)
+        row2_dot = (-p.d * c * k * phi_dot, -p.d * s * k * phi_dot, 0.0)
+        row1 = (c, s, 0.0)
+        row1_dot = (-s * phi_dot, c * phi_dot, 0.0)
+        for idx, sign in zip(self._iv_wheels, (1.0, -1.0)):
+            for j in range(3):
+                P[idx, j] = (row1[j] + sign * p.L * row2[j]) / p.r
+                Pd[idx, j] = (row1_dot[j] + sign * p.L * row2_dot[j]) / p.r
 
     # -- the model terms ---------------------------------------------------------------------------
 
@@ -182,22 +194,24 @@ class Model:
         q = np.asarray(q, dtype=float)
         q_dot = np.asarray(q_dot, dtype=float)
         m, data = self.pin_model, self.pin_data
+        phi, phi_dot, d = float(q[2]), float(q_dot[2]), self.params.d
         q8 = self.pin_q(q)
-        P, P_dot = self.projection(q, q_dot)
+        self._fill_projection(phi, phi_dot)
+        P, P_dot = self._P_buf, self._P_dot_buf
         nu = P @ q_dot
-        M8 = pin.crba(m, data, q8)
-        M8 = np.triu(M8) + np.triu(M8, 1).T
+        M8 = pin.crba(m, data, q8)  # Pinocchio >= 3 fills both triangles
         C8 = pin.computeCoriolisMatrix(m, data, q8, nu)
         G8 = pin.computeGeneralizedGravity(m, data, q8)
-        M8P = M8 @ P
-        phi, d = float(q[2]), self.params.d
+        PT = P.T
+        S = kin.S(phi, d)
+        B_v = P[self._iv_wheels, :P_V].T.copy()  # B_v = T^T
         return ModelTerms(
-            M=P.T @ M8P,
-            C=P.T @ (M8 @ P_dot + C8 @ P),
-            G=P.T @ G8,
-            S=kin.S(phi, d),
-            S_dot=kin.S_dot(phi, float(q_dot[2]), d),
-            B_v=kin.B_v(phi, self.params),
+            M=PT @ (M8 @ P),
+            C=PT @ (M8 @ P_dot + C8 @ P),
+            G=PT @ G8,
+            S=S,
+            S_dot=kin.S_dot(phi, phi_dot, d),
+            B_v=B_v,
             A_v=kin.A_v(phi, d),
         )
 
