@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -32,9 +33,75 @@ def _cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    """`mm run`: the experiment end to end (see mm_bringup.run)."""
+    from mm_bringup.graph import Controller
+    from mm_bringup.run import RunOptions, main_run
+
+    options = RunOptions(
+        controller=Controller(args.controller), trajectory=args.trajectory, hardware=args.hardware,
+        plant=args.plant, duration_s=args.duration, seed=args.seed, realtime=args.realtime,
+        control_rate_hz=args.control_rate, out=args.out, overrides=tuple(args.param or ()),
+        domain_id=args.domain_id, progress=not args.no_progress,
+    )
+    return main_run(options)
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    """`mm analyze BAG`: metrics, report and figures from a recorded bag."""
+    from mm_bringup.analysis import PAPER_RMSE, format_table
+    from mm_bringup.run import analyse_bag
+
+    bag = Path(args.bag)
+    out = Path(args.out) if args.out else (bag.parent if (bag.parent / "run.json").exists() else bag.parent / "analysis")
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = analyse_bag(bag, out)
+    cols = {"true": metrics["rmse_true"], "measured": metrics["rmse_measured"]}
+    if str(metrics["controller"]) in PAPER_RMSE:
+        cols["paper"] = PAPER_RMSE[str(metrics["controller"])]
+    print(format_table(cols, title=f"RMSE {metrics['controller']}"))
+    print(f"\nwrote {out / 'metrics.json'}, {out / 'report.md'}, {out / 'figures'}/")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    """`mm compare RUN_OR_BAG ...`: Tables II-III side by side, with the paper's values."""
+    from mm_bringup.compare import compare_main
+
+    return compare_main(args.runs, out=args.out)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run the paper's experiment end to end (all nodes, lockstep, recorded)")
+    run.add_argument("--controller", choices=["decentralized", "computed_torque"], default="decentralized",
+                     help="control strategy (default: decentralized, eq. 17/25/32)")
+    run.add_argument("--trajectory", default="paper", help="trajectory name or YAML/CSV file (default: paper)")
+    run.add_argument("--hardware", default="paper", help="hardware preset: paper | ideal (default: paper)")
+    run.add_argument("--plant", choices=["pybullet", "model"], default="pybullet",
+                     help="physics: PyBullet contacts or the exact constrained model (default: pybullet)")
+    run.add_argument("--duration", type=float, default=None, help="run length [s] (default: the trajectory's)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the radio link's random generator (default: 0)")
+    run.add_argument("--realtime", action="store_true", help="wall-clock physics instead of lockstep")
+    run.add_argument("--control-rate", type=float, default=None, help="control rate [Hz] (default: 500)")
+    run.add_argument("--out", type=Path, default=None, help="run directory (default: runs/<timestamp>-<controller>/)")
+    run.add_argument("--param", action="append", metavar="NODE.NAME:=VALUE",
+                     help="override a node parameter, e.g. bridge.control_rate_hz:=1000 (repeatable)")
+    run.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the run (default: random)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    run.set_defaults(func=_cmd_run)
+
+    an = sub.add_parser("analyze", help="metrics.json, report.md and the paper's figures from a bag")
+    an.add_argument("bag", help="rosbag2 directory (e.g. runs/<run>/bag)")
+    an.add_argument("--out", default=None, help="output directory (default: the run directory of the bag)")
+    an.set_defaults(func=_cmd_analyze)
+
+    cmp_ = sub.add_parser("compare", help="Tables II-III of several runs side by side, with the paper's values")
+    cmp_.add_argument("runs", nargs="+", help="run directories, bags or metrics.json files")
+    cmp_.add_argument("--out", type=Path, default=None, help="directory for the overlay figures")
+    cmp_.set_defaults(func=_cmd_compare)
     model = sub.add_parser("model", help="print the robot model (Table I, choices, mass matrix)")
     model.add_argument("--q-r-deg", type=float, nargs=3, default=[45.0, 50.0, 50.0], metavar=("Q1", "Q2", "Q3"),
                        help="arm configuration at which to evaluate the model [deg] (default: 45 50 50)")

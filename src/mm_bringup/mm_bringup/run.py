@@ -1,0 +1,322 @@
+"""`mm run`: the paper's experiment end to end, every node its own OS process.
+
+1. Validate the whole configuration (gains, trajectory, preset, overrides) before starting
+   anything; a bad value exits with status 2 and a message naming file, field, value and range.
+2. Write the run's ROS parameters file ``DIR/params.yaml`` (what each node gets, also usable with
+   ``ros2 run ... --ros-args --params-file``) and ``DIR/run.json``.
+3. Start recorder, trajectory generator, controllers and, last, the bridge, on the run's own
+   ``ROS_DOMAIN_ID`` with discovery on localhost; wait until every endpoint of the contract is
+   visible in the graph (no fixed sleeps); the bridge then steps the lockstep loop to the end.
+4. Stop every node with SIGINT (the recorder finalizes its bag), check each exit code; if a node
+   died, say which, with the tail of its log; the bag is finalized (or recovered) and analysed
+   all the same.
+5. Analyse the bag: ``metrics.json``, ``report.md``, ``figures/``; check that every per-tick topic
+   holds one message per tick.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from mm_bringup import analysis
+from mm_bringup.bag import BagDamagedError, bag_info, recover
+from mm_bringup.graph import EXECUTABLES, Controller, endpoints, node_names, per_tick_topics
+from mm_bringup.processes import NodeSpec, ProcessGroup, ros_environment
+from mm_description.errors import ConfigError, MmError
+
+
+class RunError(MmError, RuntimeError):
+    """The run did not complete as it should (a node died, the graph never formed, data was lost)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunOptions:
+    """Everything `mm run` was asked for. Validated by :func:`prepare`."""
+
+    controller: Controller = Controller.DECENTRALIZED
+    trajectory: str = "paper"
+    hardware: str = "paper"
+    plant: str = "pybullet"
+    duration_s: float | None = None
+    seed: int = 0
+    realtime: bool = False
+    control_rate_hz: float | None = None
+    out: Path | None = None
+    overrides: tuple[str, ...] = ()
+    domain_id: int | None = None
+    graph_timeout_s: float = 60.0
+    progress: bool = True
+    analyse: bool = True
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``node.name:=value`` → (node, name, YAML-parsed value)."""
+    if ":=" not in text or "." not in text.split(":=", 1)[0]:
+        raise ConfigError("--param", text, "node.name:=value")
+    key, raw = text.split(":=", 1)
+    node, name = key.split(".", 1)
+    if node not in EXECUTABLES:
+        raise ConfigError("--param", text, f"a node among {sorted(EXECUTABLES)}")
+    try:
+        value = yaml.safe_load(raw) if raw else ""
+    except yaml.YAMLError as exc:
+        raise ConfigError("--param", text, f"a YAML value ({exc})") from exc
+    return node, name, value
+
+
+@dataclass(frozen=True)
+class PreparedRun:
+    """A validated run: where it writes and the parameters of every node."""
+
+    options: RunOptions
+    out: Path
+    node_parameters: dict[str, dict[str, Any]]
+    duration_s: float
+    control_rate_hz: float
+    domain_id: int
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def prepare(options: RunOptions) -> PreparedRun:
+    """Validate everything and compute each node's parameters; start nothing. Raises ConfigError."""
+    from mm_control.gains import load_gains_file  # noqa: PLC0415 - keeps `mm --help` light
+    from mm_control.trajectory import load_trajectory
+    from mm_sim.config import load_preset
+
+    if options.plant not in ("pybullet", "model"):
+        raise ConfigError("--plant", options.plant, "pybullet or model")
+    trajectory = load_trajectory(options.trajectory)
+    preset = load_preset(options.hardware)
+    params: dict[str, dict[str, Any]] = {name: {} for name in EXECUTABLES}
+    for node, values in load_gains_file().items():
+        params.setdefault(node, {}).update(values)
+    duration = float(options.duration_s if options.duration_s is not None else trajectory.duration)
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError("--duration", options.duration_s, "> 0 s")
+    rate = float(options.control_rate_hz or 500.0)
+    params["trajectory_generator"].update({"trajectory": options.trajectory})
+    params["bridge"].update({
+        "plant": options.plant, "hardware": options.hardware, "seed": int(options.seed),
+        "mode": "realtime" if options.realtime else "lockstep", "duration_s": duration,
+        "control_rate_hz": rate, "initial_state": [float(v) for v in trajectory.initial_state()],
+    })
+    for text in options.overrides:
+        node, name, value = parse_override(text)
+        params[node][name] = value
+    rate = float(params["bridge"]["control_rate_hz"])
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    out = options.out or Path("runs") / f"{stamp}-{options.controller.value}"
+    domain = options.domain_id if options.domain_id is not None else _pick_domain()
+    info = {"controller": options.controller.value, "trajectory": options.trajectory,
+            "hardware": options.hardware, "plant": options.plant, "seed": options.seed,
+            "control_rate_hz": rate, "duration_s": duration, "realtime": options.realtime,
+            "preset": preset.name if hasattr(preset, "name") else options.hardware}
+    return PreparedRun(options, Path(out), params, duration, rate, domain, info)
+
+
+def _pick_domain() -> int:
+    """A domain for this run: ROS_DOMAIN_ID if the caller set one, else a random one in 1..232."""
+    env = os.environ.get("ROS_DOMAIN_ID")
+    if env and env.isdigit() and 0 <= int(env) <= 232:
+        return int(env)
+    return random.SystemRandom().randint(1, 232)
+
+
+def write_params_file(run: PreparedRun, path: Path) -> None:
+    """The ROS 2 parameters file of the run: one section per node, plus use_sim_time for all."""
+    doc: dict[str, Any] = {"/**": {"ros__parameters": {"use_sim_time": True}}}
+    for node in node_names(run.options.controller):
+        values = dict(run.node_parameters.get(node, {}))
+        if node == "recorder":
+            values["output"] = str((run.out / "bag").resolve())
+        doc[node] = {"ros__parameters": values}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+
+
+@dataclass
+class RunResult:
+    """What a run produced. `failures`: human-readable reasons the run is not clean."""
+
+    out: Path
+    exit_codes: dict[str, int]
+    failures: list[str]
+    metrics: dict[str, Any] | None = None
+    wall_s: float = 0.0
+
+
+class _Progress:
+    """A one-line progress bar on stderr: sim time, share done, real-time factor."""
+
+    def __init__(self, duration_s: float, *, enabled: bool) -> None:
+        self.duration_s = duration_s
+        self.enabled = enabled and sys.stderr.isatty() or enabled and os.environ.get("MM_PROGRESS") == "1"
+        self.start = time.monotonic()
+        self.last = 0.0
+
+    def update(self, sim_s: float, *, final: bool = False) -> None:
+        now = time.monotonic()
+        if not self.enabled or (not final and now - self.last < 0.2):
+            return
+        self.last = now
+        wall = max(now - self.start, 1e-9)
+        share = min(1.0, sim_s / self.duration_s) if self.duration_s > 0 else 1.0
+        bar = "#" * int(30 * share)
+        sys.stderr.write(f"\r[{bar:<30s}] sim {sim_s:7.2f}/{self.duration_s:.2f} s  RTF {sim_s / wall:5.2f}x")
+        if final:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def execute(run: PreparedRun) -> RunResult:
+    """Start the graph, run it to the end, stop it, analyse the bag."""
+    from mm_bringup.nodes.supervisor import Supervisor  # noqa: PLC0415 - rclpy only when running
+
+    run.out.mkdir(parents=True, exist_ok=True)
+    params_path = run.out / "params.yaml"
+    write_params_file(run, params_path)
+    (run.out / "run.json").write_text(json.dumps({**run.info, "domain_id": run.domain_id}, indent=2) + "\n")
+    env = ros_environment(domain_id=run.domain_id)
+    names = node_names(run.options.controller)
+    failures: list[str] = []
+    t_start = time.monotonic()
+    group = ProcessGroup(env=env, log_dir=run.out / "logs")
+    os.environ["ROS_DOMAIN_ID"] = str(run.domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    supervisor = Supervisor()
+    progress = _Progress(run.duration_s, enabled=run.options.progress)
+    exit_codes: dict[str, int] = {}
+    try:
+        for name in names:
+            group.start(NodeSpec(name=name, executable=EXECUTABLES[name],
+                                 ros_args=("--params-file", str(params_path))))
+        expected = endpoints(run.options.controller)
+        died: list = []
+
+        def graph_ready() -> bool:
+            died.extend(group.poll())
+            return bool(died) or not supervisor.missing(expected)
+
+        if not supervisor.spin_until(graph_ready, timeout_s=run.options.graph_timeout_s):
+            missing = ", ".join(f"{'pub' if e.publisher else 'sub'} {e.node} {e.topic}"
+                                for e in supervisor.missing(expected)[:8])
+            failures.append(f"the graph did not form within {run.options.graph_timeout_s:.0f} s; missing: {missing}")
+        else:
+            def bridge_done() -> bool:
+                died.extend(group.poll())
+                return bool(died) or group.nodes["bridge"].process.poll() is not None
+
+            supervisor.spin_until(bridge_done, timeout_s=run.duration_s * 50 + 120.0,
+                                  on_tick=lambda: progress.update(supervisor.sim_time_s))
+            progress.update(supervisor.sim_time_s, final=True)
+            bridge_code = group.nodes["bridge"].process.poll()
+            if bridge_code is None and not died:
+                failures.append("the bridge did not finish in time")
+        for node in died:
+            failures.append(f"node {node.spec.name} died with exit code {node.returncode}; "
+                            f"last lines of {node.log_path}:\n{node.tail()}")
+    except KeyboardInterrupt:
+        failures.append("interrupted by the user")
+    finally:
+        exit_codes = group.stop()
+        supervisor.close()
+    for name, code in exit_codes.items():
+        if code != 0 and not any(f.startswith(f"node {name} ") for f in failures):
+            failures.append(f"node {name} exited with code {code}; last lines:\n{group.nodes[name].tail()}")
+    result = RunResult(out=run.out, exit_codes=exit_codes, failures=failures, wall_s=time.monotonic() - t_start)
+    bag_dir = run.out / "bag"
+    try:
+        bag_info(bag_dir)
+    except BagDamagedError:
+        report = recover(bag_dir)
+        failures.append(f"the recorder did not finalize its bag; recovered {report.message_count} messages")
+    except MmError as exc:
+        failures.append(f"no usable bag: {exc}")
+        return result
+    if run.options.analyse:
+        result.metrics = analyse_bag(bag_dir, run.out, info=run.info)
+        result.metrics["wall_s"] = result.wall_s
+        analysis.write_metrics(result.metrics, run.out / "metrics.json")
+        failures.extend(check_counts(bag_dir, run.options.controller))
+    return result
+
+
+def check_counts(bag_dir: Path, controller: Controller) -> list[str]:
+    """Every per-tick topic must hold as many messages as there were ticks (/clock messages)."""
+    counts = bag_info(bag_dir).counts
+    ticks = counts.get("/clock", 0)
+    problems = []
+    for topic in per_tick_topics(controller):
+        if counts.get(topic, 0) != ticks:
+            problems.append(f"bag holds {counts.get(topic, 0)} messages on {topic}, expected {ticks} (one per tick)")
+    return problems
+
+
+def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """metrics.json, report.md and figures/ for the bag in `bag_dir`, written into `out`."""
+    from mm_bringup.figures import write_figures  # noqa: PLC0415 - matplotlib only when asked
+
+    run = analysis.load_run(bag_dir)
+    info = dict(info or _sidecar_info(bag_dir))
+    lyap = None
+    if bool(np.isfinite(run.V_des[:, 3]).any()):
+        from mm_control.gains import load_gains_file  # noqa: PLC0415
+
+        K = load_gains_file()["arm_controller"]["K"]
+        lyap = analysis.lyapunov_series(run, K=np.diag(K))
+    metrics = analysis.compute_metrics(run, info=info, V3=None if lyap is None else lyap["V3"])
+    figures = write_figures(run, out / "figures", controller=str(metrics["controller"]),
+                            arm_window_s=tuple(metrics["window"]["arm_s"]), lyapunov=lyap)
+    analysis.write_metrics(metrics, out / "metrics.json")
+    analysis.write_report(metrics, out / "report.md", figures=figures)
+    return metrics
+
+
+def _sidecar_info(bag_dir: Path) -> dict[str, Any]:
+    """The run.json written beside a bag by `mm run`, if any."""
+    path = Path(bag_dir).parent / "run.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
+def summarize(result: RunResult) -> str:
+    """The text `mm run` prints at the end: the RMSE table and where everything is."""
+    lines = []
+    if result.metrics:
+        m = result.metrics
+        cols = {"true": m["rmse_true"], "measured": m["rmse_measured"]}
+        paper = analysis.PAPER_RMSE.get(str(m["controller"]))
+        if paper:
+            cols["paper"] = paper
+        lines += [analysis.format_table(cols, title=f"RMSE {m['controller']}"), ""]
+    lines.append(f"run directory: {result.out}  (report: {result.out / 'report.md'})")
+    lines.append(f"wall time {result.wall_s:.1f} s")
+    for problem in result.failures:
+        lines.append(f"FAILED: {problem}")
+    return "\n".join(lines)
+
+
+def main_run(options: RunOptions, argv_hint: Sequence[str] = ()) -> int:
+    """Run and print; exit status 0 clean, 1 failed run, 2 bad configuration."""
+    try:
+        prepared = prepare(options)
+    except ConfigError as exc:
+        print(f"mm run: configuration error: {exc}", file=sys.stderr)
+        return 2
+    result = execute(prepared)
+    print(summarize(result))
+    return 1 if result.failures else 0
