@@ -77,7 +77,12 @@ def ros_environment(*, domain_id: int, localhost_only: bool = True,
 
 
 def find_executable(name: str) -> str:
-    """Path of console script `name`: beside this interpreter (the venv's bin/) first, then PATH."""
+    """Path of console script `name`: a path as given, else beside this interpreter (the venv's
+    bin/), else on PATH."""
+    if os.sep in name:
+        if os.access(name, os.X_OK):
+            return name
+        raise ProcessError(f"executable {name!r} not found or not executable")
     local = Path(sys.executable).with_name(name)
     if local.exists():
         return str(local)

@@ -1,0 +1,66 @@
+"""Process orchestration: start, detect a death, stop with escalating signals."""
+
+from __future__ import annotations
+
+import os
+import signal
+import stat
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mm_bringup.processes import NodeSpec, ProcessError, ProcessGroup, ros_environment
+
+
+def _script(tmp_path: Path, name: str, body: str) -> str:
+    path = tmp_path / name
+    path.write_text(f"#!{sys.executable}\n{body}\n")
+    path.chmod(path.stat().st_mode | stat.S_IXUSR)
+    return str(path)
+
+
+def test_environment_isolates_the_run() -> None:
+    env = ros_environment(domain_id=77, base={"PATH": "/bin"})
+    assert env["ROS_DOMAIN_ID"] == "77"
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert sys.prefix in env["AMENT_PREFIX_PATH"].split(os.pathsep)
+    with pytest.raises(ProcessError, match="0..232"):
+        ros_environment(domain_id=300)
+
+
+def test_a_dying_node_is_reported_with_its_log(tmp_path: Path) -> None:
+    exe = _script(tmp_path, "dies", "import sys; print('about to fail', flush=True); sys.exit(3)")
+    with ProcessGroup(env=dict(os.environ), log_dir=tmp_path / "logs") as group:
+        node = group.start(NodeSpec(name="dies", executable=exe))
+        deadline = time.monotonic() + 10
+        died = []
+        while not died and time.monotonic() < deadline:
+            died = group.poll()
+            time.sleep(0.02)
+        assert [n.spec.name for n in died] == ["dies"]
+        assert node.returncode == 3
+        assert "about to fail" in node.tail()
+        # the command line carries the ROS arguments a `ros2 run` user would pass
+        assert "__node:=dies" in " ".join(node.process.args)
+
+
+def test_stop_escalates_to_sigterm_when_sigint_is_ignored(tmp_path: Path) -> None:
+    body = ("import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nprint('ready', flush=True)\n"
+            "time.sleep(60)")
+    exe = _script(tmp_path, "stubborn", body)
+    group = ProcessGroup(env=dict(os.environ), log_dir=tmp_path / "logs")
+    node = group.start(NodeSpec(name="stubborn", executable=exe))
+    deadline = time.monotonic() + 10
+    while "ready" not in node.tail() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    codes = group.stop(timeout_s=1.0)
+    assert codes == {"stubborn": -signal.SIGTERM}
+    assert group.poll() == []  # asked to stop: not a death
+
+
+def test_unknown_executable_is_a_clear_error(tmp_path: Path) -> None:
+    group = ProcessGroup(env=dict(os.environ), log_dir=tmp_path)
+    with pytest.raises(ProcessError, match="not found"):
+        group.start(NodeSpec(name="x", executable="no-such-executable-mm"))
