@@ -1,0 +1,243 @@
+"""Configuration of the simulated hardware: frozen, self-validating dataclasses and the YAML presets.
+
+A *preset* (``mm_sim/presets/<name>.yaml``) chooses how the actuators, sensors and radio behave:
+
+- :class:`ActuatorConfig`: which physical effects of the motors are on (reflected rotor inertia,
+  viscous and Coulomb friction, torque and speed saturation). The *values* (armature, friction
+  coefficients, limits) live once, in :class:`mm_description.params.RobotParams`; a preset may
+  override them through its ``robot_overrides`` mapping.
+- :class:`SensorConfig`: encoder and servo resolution, velocity estimation, odometry source.
+- :class:`LinkConfig`: the Zigbee radio, both directions, in whole control ticks.
+- :class:`ContactConfig`: ground contact of the PyBullet plant.
+
+Every field is validated on construction; an invalid value raises
+:class:`mm_description.errors.ConfigError` naming the field, the value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from enum import Enum
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mm_description.errors import ConfigError
+from mm_description.params import PAPER, RobotParams
+
+PRESET_NAMES: tuple[str, ...] = ("paper", "ideal")
+
+
+class VelocityEstimate(Enum):
+    """How joint and wheel velocities are reported.
+
+    EXACT: the plant's true rates. DIFFERENCING: count difference over one control tick divided by
+    the tick period, then a first-order low-pass filter (time constant ``velocity_filter_tau_s``).
+    """
+
+    EXACT = "exact"
+    DIFFERENCING = "differencing"
+
+
+class OdometrySource(Enum):
+    """Where ``/odom`` comes from. TRUTH: the plant's exact pose and twist. ENCODERS: the
+    microcontroller's dead reckoning from the (quantized) wheel encoder counts."""
+
+    TRUTH = "truth"
+    ENCODERS = "encoders"
+
+
+def _check_number(name: str, value: object, *, lower: float, upper: float = math.inf,
+                  lower_open: bool = False, integer: bool = False) -> None:
+    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type:
+        raise ConfigError(name, value, "an integer" if integer else "a finite number")
+    v = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(v) or (v <= lower if lower_open else v < lower) or v > upper:
+        lo = "(" if lower_open else "["
+        raise ConfigError(name, value, f"{lo}{lower:g}, {upper:g}]")
+
+
+def _check_bool(name: str, value: object) -> None:
+    if not isinstance(value, bool):
+        raise ConfigError(name, value, "true or false")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActuatorConfig:
+    """Which motor effects the plant applies (values from :class:`RobotParams`).
+
+    `armature`: reflected rotor inertia of the servos (``servo_armature``) and wheel motors
+    (``wheel_armature``). `viscous`: viscous joint friction tau = -b omega. `coulomb`: Coulomb
+    friction, smooth: tau = -tau_c tanh(omega / `coulomb_velocity_scale`) [rad/s].
+    `torque_saturation`: |tau| <= stall torque. `speed_saturation`: the DC-motor torque-speed
+    envelope, tau in [-T_s (1 + omega/omega_0), T_s (1 - omega/omega_0)] (clipped to +-T_s), which
+    makes omega_0 (the no-load speed limit) the top speed.
+    """
+
+    armature: bool = True
+    viscous: bool = True
+    coulomb: bool = True
+    coulomb_velocity_scale: float = 0.05
+    torque_saturation: bool = True
+    speed_saturation: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("armature", "viscous", "coulomb", "torque_saturation", "speed_saturation"):
+            _check_bool(name, getattr(self, name))
+        _check_number("coulomb_velocity_scale", self.coulomb_velocity_scale, lower=0.0, upper=10.0, lower_open=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """What the microcontrollers measure.
+
+    `wheel_counts_per_rev`: encoder counts per wheel revolution (E4P-100: 100 CPR x 4 quadrature x
+    30:1 gear = 12000); 0 = exact angle. `servo_counts_per_rev`: MX-64T position resolution (4096);
+    0 = exact. `velocity`: see :class:`VelocityEstimate`. `velocity_filter_tau_s`: time constant of
+    the first-order low-pass on the difference quotient [s]; 0 = no filter. `odometry`: see
+    :class:`OdometrySource`.
+    """
+
+    wheel_counts_per_rev: int = 12000
+    servo_counts_per_rev: int = 4096
+    velocity: VelocityEstimate = VelocityEstimate.DIFFERENCING
+    velocity_filter_tau_s: float = 0.01
+    odometry: OdometrySource = OdometrySource.ENCODERS
+
+    def __post_init__(self) -> None:
+        _check_number("wheel_counts_per_rev", self.wheel_counts_per_rev, lower=0, upper=1e9, integer=True)
+        _check_number("servo_counts_per_rev", self.servo_counts_per_rev, lower=0, upper=1e9, integer=True)
+        if not isinstance(self.velocity, VelocityEstimate):
+            raise ConfigError("velocity", self.velocity, str([v.value for v in VelocityEstimate]))
+        if not isinstance(self.odometry, OdometrySource):
+            raise ConfigError("odometry", self.odometry, str([v.value for v in OdometrySource]))
+        _check_number("velocity_filter_tau_s", self.velocity_filter_tau_s, lower=0.0, upper=10.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkConfig:
+    """The Zigbee radio between the controller PC and the microcontrollers, in control ticks.
+
+    Per direction (``command``: PC -> robot, ``sensor``: robot -> PC): `*_latency_ticks` fixed delay;
+    `*_jitter_ticks` extra delay drawn uniformly from {0, ..., jitter}; `*_loss` probability that a
+    packet is lost [0, 1); `*_period_ticks`: a packet is sent every that many ticks. A receiver
+    holds the newest packet it has received (by send time).
+    """
+
+    command_latency_ticks: int = 1
+    command_jitter_ticks: int = 0
+    command_loss: float = 0.0
+    command_period_ticks: int = 1
+    sensor_latency_ticks: int = 0
+    sensor_jitter_ticks: int = 0
+    sensor_loss: float = 0.0
+    sensor_period_ticks: int = 1
+
+    def __post_init__(self) -> None:
+        for side in ("command", "sensor"):
+            _check_number(f"{side}_latency_ticks", getattr(self, f"{side}_latency_ticks"), lower=0, upper=1000,
+                          integer=True)
+            _check_number(f"{side}_jitter_ticks", getattr(self, f"{side}_jitter_ticks"), lower=0, upper=1000,
+                          integer=True)
+            _check_number(f"{side}_period_ticks", getattr(self, f"{side}_period_ticks"), lower=1, upper=1000,
+                          integer=True)
+            loss = getattr(self, f"{side}_loss")
+            _check_number(f"{side}_loss", loss, lower=0.0, upper=1.0)
+            if float(loss) >= 1.0:
+                raise ConfigError(f"{side}_loss", loss, "[0, 1)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ContactConfig:
+    """Ground contact of the PyBullet plant. `wheel_friction`: Coulomb coefficient of the rubber
+    wheels on the floor (the casters are frictionless). `solver_iterations`: PyBullet's constraint
+    solver iterations per step."""
+
+    wheel_friction: float = 1.0
+    solver_iterations: int = 50
+
+    def __post_init__(self) -> None:
+        _check_number("wheel_friction", self.wheel_friction, lower=0.0, upper=10.0, lower_open=True)
+        _check_number("solver_iterations", self.solver_iterations, lower=1, upper=10000, integer=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class HardwareConfig:
+    """One complete preset: robot parameters (after `robot_overrides`) and the four sections."""
+
+    name: str
+    robot: RobotParams = PAPER
+    actuators: ActuatorConfig = field(default_factory=ActuatorConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+
+
+_SECTIONS: dict[str, type] = {"actuators": ActuatorConfig, "sensors": SensorConfig, "link": LinkConfig,
+                              "contact": ContactConfig}
+_ENUMS: dict[str, type[Enum]] = {"velocity": VelocityEstimate, "odometry": OdometrySource}
+
+
+def _section(cls: type, data: object, source: str, section: str) -> Any:
+    if data is None:
+        return cls()
+    if not isinstance(data, dict):
+        raise ConfigError(section, data, "a mapping", source=source)
+    names = {f.name for f in fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in names:
+            raise ConfigError(f"{section}.{key}", value, f"one of {sorted(names)}", source=source)
+        if key in _ENUMS:
+            try:
+                value = _ENUMS[key](value)
+            except ValueError:
+                raise ConfigError(f"{section}.{key}", value, str([v.value for v in _ENUMS[key]]),
+                                  source=source) from None
+        kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except ConfigError as err:
+        raise ConfigError(f"{section}.{err.field}", err.value, err.allowed, source=source) from None
+
+
+def preset_path(name: str) -> Path:
+    """Path of a packaged preset YAML file."""
+    if name not in PRESET_NAMES:
+        raise ConfigError("hardware", name, f"one of {list(PRESET_NAMES)}")
+    return Path(str(resources.files("mm_sim") / "presets" / f"{name}.yaml"))
+
+
+def parse_hardware(data: object, *, name: str, source: str = "<mapping>") -> HardwareConfig:
+    """Build a :class:`HardwareConfig` from a mapping (the parsed YAML)."""
+    if not isinstance(data, dict):
+        raise ConfigError("preset", data, "a mapping with sections " + str(sorted(_SECTIONS)), source=source)
+    unknown = set(data) - set(_SECTIONS) - {"robot_overrides"}
+    if unknown:
+        key = sorted(unknown)[0]
+        raise ConfigError(key, data[key], f"one of {sorted(set(_SECTIONS) | {'robot_overrides'})}", source=source)
+    overrides = data.get("robot_overrides") or {}
+    if not isinstance(overrides, dict):
+        raise ConfigError("robot_overrides", overrides, "a mapping of RobotParams fields", source=source)
+    try:
+        robot = PAPER.with_overrides(**overrides)
+    except ConfigError as err:
+        raise ConfigError(f"robot_overrides.{err.field}", err.value, err.allowed, source=source) from None
+    sections = {key: _section(cls, data.get(key), source, key) for key, cls in _SECTIONS.items()}
+    return HardwareConfig(name=name, robot=robot, **sections)
+
+
+def load_preset(name: str) -> HardwareConfig:
+    """Load the packaged preset `name` (``paper`` or ``ideal``)."""
+    path = preset_path(name)
+    return parse_hardware(yaml.safe_load(path.read_text(encoding="utf-8")), name=name, source=str(path))
+
+
+def load_hardware_file(path: str | Path) -> HardwareConfig:
+    """Load a preset from any YAML file (same schema as the packaged ones)."""
+    p = Path(path)
+    return parse_hardware(yaml.safe_load(p.read_text(encoding="utf-8")), name=p.stem, source=str(p))

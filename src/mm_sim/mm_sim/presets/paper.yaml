@@ -1,0 +1,50 @@
+# The hardware of Fareh et al., Robotica 2019, Section 5, as the microcontrollers see it.
+# Actuator VALUES live once, in mm_description.params.RobotParams (PAPER); this preset switches the
+# effects on and documents where each value comes from. Override values with robot_overrides.
+#
+#   servo_armature     = 4.0e-3 kg m^2  MX-64T: rotor ~1e-7 kg m^2 x (200:1 gear)^2 (ROBOTIS MX-64 e-manual:
+#                                       gear ratio 200:1). Published identifications of the MX-64 gear train
+#                                       give up to ~1.2e-2 kg m^2; the rotor-only figure is the conservative one.
+#   servo_viscous      = 0.012 N m s/rad  published MX-64 friction identifications (viscous term)
+#   servo_coulomb      = 0.09 N m       same identifications (Coulomb term)
+#   servo_torque_limit = 6.0 N m        MX-64T stall torque at 12 V (ROBOTIS e-manual)
+#   servo_speed_limit  = 6.60 rad/s     MX-64T no-load speed 63 rpm at 12 V (ROBOTIS e-manual)
+#   wheel_armature     = 4.75e-4 kg m^2 HN-GH12-2217Y 12 V 200 rpm 30:1 gear motor: ~6e-4 kg m^2 per wheel
+#                                       including the wheel disc (0.5 m_wheel r^2 = 1.25e-4 in the URDF)
+#   wheel_torque_limit = 0.5 N m        gear-motor torque limit at the output shaft (drive data, ~0.5 N m)
+#   wheel_speed_limit  = 20.9 rad/s     200 rpm no-load at the gearbox output (motor name plate)
+#   wheel_viscous      = 0.002 N m s/rad, wheel_coulomb = 0.02 N m  gearbox friction, order of magnitude
+#                                       of small 30:1 spur gear motors (no data sheet value; chosen)
+robot_overrides: {}
+
+actuators:
+  armature: true                # reflected rotor inertia of servos and wheel motors
+  viscous: true
+  coulomb: true                 # separate switch: the paper's laws do not compensate it
+  coulomb_velocity_scale: 0.05  # rad/s; smooth Coulomb tau_c tanh(omega / 0.05): stable at the 2 kHz step
+  torque_saturation: true       # |tau| <= stall torque (6 N m servos, 0.5 N m wheels)
+  speed_saturation: true        # DC-motor torque-speed envelope; top speed = no-load speed
+
+sensors:
+  wheel_counts_per_rev: 12000   # E4P-100 (US Digital E4P): 100 CPR, x4 quadrature = 400 counts per motor
+                                # revolution, at the motor shaft, times the 30:1 gear = 12000 per wheel rev
+  servo_counts_per_rev: 4096    # MX-64T: 12-bit absolute position, 0.088 deg per count (ROBOTIS e-manual)
+  velocity: differencing        # the ATmega32 differences counts over one control tick ...
+  velocity_filter_tau_s: 0.01   # ... and low-passes them (first order, 10 ms; 1 wheel count per 2 ms tick
+                                # is 0.26 rad/s, so unfiltered wheel rates are very coarse)
+  odometry: encoders            # dead reckoning from the wheel counts on the microcontroller
+
+link:
+  command_latency_ticks: 1      # Zigbee (IEEE 802.15.4, 250 kbit/s): a ~40-byte frame with CSMA-CA and the
+                                # microcontroller's PWM update takes ~1-2 ms: one control tick at 500 Hz
+  command_jitter_ticks: 0
+  command_loss: 0.0             # the paper reports no loss; set > 0 to study it
+  command_period_ticks: 1
+  sensor_latency_ticks: 0       # the sensor frame is sent at the start of the tick and arrives within it
+  sensor_jitter_ticks: 0
+  sensor_loss: 0.0
+  sensor_period_ticks: 1
+
+contact:
+  wheel_friction: 1.0           # rubber on a hard floor, mu ~ 1
+  solver_iterations: 50

@@ -1,0 +1,66 @@
+"""Presets load, validate, and name the offending field."""
+
+from __future__ import annotations
+
+import pytest
+
+from mm_description.errors import ConfigError
+from mm_description.params import PAPER
+from mm_sim.config import (LinkConfig, OdometrySource, SensorConfig, VelocityEstimate, load_preset,
+                           parse_hardware)
+
+
+def test_paper_preset_is_the_section_5_hardware() -> None:
+    hw = load_preset("paper")
+    assert hw.robot == PAPER
+    assert hw.sensors.wheel_counts_per_rev == 100 * 4 * 30
+    assert hw.sensors.servo_counts_per_rev == 4096
+    assert hw.sensors.velocity is VelocityEstimate.DIFFERENCING
+    assert hw.sensors.odometry is OdometrySource.ENCODERS
+    assert hw.link.command_latency_ticks == 1
+    assert hw.actuators.coulomb and hw.actuators.armature and hw.actuators.speed_saturation
+    assert PAPER.servo_armature == pytest.approx(4e-3)
+
+
+def test_ideal_preset_is_exact_and_instantaneous() -> None:
+    hw = load_preset("ideal")
+    assert hw.sensors.wheel_counts_per_rev == 0 and hw.sensors.servo_counts_per_rev == 0
+    assert hw.sensors.velocity is VelocityEstimate.EXACT and hw.sensors.odometry is OdometrySource.TRUTH
+    link = hw.link
+    assert (link.command_latency_ticks, link.sensor_latency_ticks, link.command_loss, link.sensor_loss) == (0, 0, 0, 0)
+    assert not (hw.actuators.coulomb or hw.actuators.viscous or hw.actuators.torque_saturation)
+
+
+def test_unknown_preset_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="hardware"):
+        load_preset("lab")
+
+
+@pytest.mark.parametrize(("data", "field"), [
+    ({"link": {"command_loss": 1.0}}, "link.command_loss"),
+    ({"link": {"sensor_latency_ticks": -1}}, "link.sensor_latency_ticks"),
+    ({"link": {"command_period_ticks": 0.5}}, "link.command_period_ticks"),
+    ({"sensors": {"velocity": "guess"}}, "sensors.velocity"),
+    ({"sensors": {"wheel_counts": 12}}, "sensors.wheel_counts"),
+    ({"actuators": {"coulomb": "yes"}}, "actuators.coulomb"),
+    ({"robot_overrides": {"servo_armature": -1.0}}, "robot_overrides.servo_armature"),
+    ({"radio": {}}, "radio"),
+])
+def test_invalid_fields_name_field_value_and_range(data: dict, field: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        parse_hardware(data, name="x", source="test.yaml")
+    assert err.value.field == field
+    assert "test.yaml" in str(err.value)
+
+
+def test_overrides_reach_the_robot_parameters() -> None:
+    hw = parse_hardware({"robot_overrides": {"servo_coulomb": 0.0}}, name="x")
+    assert hw.robot.servo_coulomb == 0.0
+
+
+def test_dataclasses_are_frozen_and_validate_directly() -> None:
+    with pytest.raises(ConfigError):
+        SensorConfig(velocity_filter_tau_s=float("nan"))
+    link = LinkConfig()
+    with pytest.raises(AttributeError):
+        link.command_loss = 0.5  # type: ignore[misc]

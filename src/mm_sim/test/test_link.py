@@ -1,0 +1,65 @@
+"""The radio: latency, jitter, loss, period, newest-packet hold, reproducibility."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mm_sim.link import RadioChannel
+
+
+def _channel(seed: int = 1, **kw) -> RadioChannel[int]:
+    args = dict(latency_ticks=0, jitter_ticks=0, loss=0.0, period_ticks=1)
+    args.update(kw)
+    return RadioChannel(rng=np.random.default_rng(seed), **args)
+
+
+def test_latency_is_a_whole_number_of_ticks() -> None:
+    ch = _channel(latency_ticks=2)
+    got = []
+    for k in range(6):
+        ch.send(k, k)
+        got.append(ch.receive(k))
+    assert got == [None, None, 0, 1, 2, 3]
+
+
+def test_loss_rate_and_hold_of_the_newest_packet() -> None:
+    ch = _channel(loss=0.3)
+    got = []
+    for k in range(5000):
+        ch.send(k, k)
+        got.append(ch.receive(k))
+    assert 0.27 < ch.lost / ch.sent < 0.33
+    held = [g for g in got if g is not None]
+    assert all(b >= a for a, b in zip(held, held[1:]))  # never goes back in time
+
+
+def test_jitter_never_delivers_an_older_packet_after_a_newer_one() -> None:
+    ch = _channel(latency_ticks=1, jitter_ticks=3)
+    got = []
+    for k in range(2000):
+        ch.send(k, k)
+        got.append(ch.receive(k))
+    held = [g for g in got if g is not None]
+    assert all(b >= a for a, b in zip(held, held[1:]))
+    assert ch.discarded_late > 0
+    delays = [k - g for k, g in enumerate(got) if g is not None]
+    assert min(delays) >= 1 and max(delays) <= 4
+
+
+def test_period_sends_every_nth_tick() -> None:
+    ch = _channel(period_ticks=5)
+    sent = [ch.send(k, k) for k in range(20)]
+    assert sent == [k % 5 == 0 for k in range(20)]
+
+
+def test_same_seed_same_outcome_different_seed_different_outcome() -> None:
+    def run(seed: int) -> list[int | None]:
+        ch = _channel(seed, loss=0.2, jitter_ticks=2)
+        out = []
+        for k in range(300):
+            ch.send(k, k)
+            out.append(ch.receive(k))
+        return out
+
+    assert run(7) == run(7)
+    assert run(7) != run(8)
