@@ -14,15 +14,23 @@ setup(
     python_requires=">=3.10",
     packages=find_packages(exclude=["test"]),
     include_package_data=True,
-    package_data={package_name: ["trajectories/*"]},
+    package_data={package_name: ["trajectories/*", "config/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml", "README.md"]),
         (f"share/{package_name}/trajectories", glob("mm_control/trajectories/*")),
+        (f"share/{package_name}/config", glob("mm_control/config/*")),
     ],
     # A ROS 2 install provides these through package.xml (rosdep); pip users get them here.
     install_requires=["setuptools"],
     extras_require={"pip": ["numpy", "PyYAML", "mm_description"]},
     zip_safe=False,
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "trajectory_generator = mm_control.nodes.trajectory_generator:main",
+            "platform_controller = mm_control.nodes.platform_controller:main",
+            "arm_controller = mm_control.nodes.arm_controller:main",
+            "computed_torque_controller = mm_control.nodes.computed_torque_controller:main",
+        ]
+    },
 )

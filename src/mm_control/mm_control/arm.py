@@ -1,0 +1,87 @@
+"""The manipulator subsystem's law (eq. 22, 28-32).
+
+e = q_r_des - q_r (eq. 22's e), e_dot = q_r_des_dot - q_r_dot, sliding surface r = e_dot + K e.
+Joint angles [rad], rates [rad/s], torques [N m]; V_des = [v_des, w_des] [m/s, rad/s] is the platform's
+kinematic command (eq. 17), which the arm law takes from the platform controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from mm_description import kinematics as kin
+from mm_description.dynamics import Model, ModelTerms
+from numpy.typing import NDArray
+
+from mm_control.gains import ArmGains
+from mm_control.trajectory import ArmReference
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ArmErrors:
+    """`e` = q_r_des - q_r [rad], `e_dot` [rad/s], `r` = e_dot + K e (eq. 22) [rad/s]."""
+
+    e: Array
+    e_dot: Array
+    r: Array
+
+
+def arm_errors(q_r: Array, q_r_dot: Array, arm_ref: ArmReference, K: Array) -> ArmErrors:
+    """Position error, its rate and the sliding surface r of eq. 22 for measured `q_r` [rad], `q_r_dot` [rad/s]."""
+    e = arm_ref.q_r_des - np.asarray(q_r, dtype=float)
+    e_dot = arm_ref.q_r_des_dot - np.asarray(q_r_dot, dtype=float)
+    return ArmErrors(e=e, e_dot=e_dot, r=e_dot + K @ e)
+
+
+def arm_torque(terms: ModelTerms, *, V_des: Array, V_des_dot: Array, errors: ArmErrors, arm_ref: ArmReference,
+               K: Array, K_dr: Array) -> Array:
+    """Eq. 32: tau_r = M22 K r + (C22 - M22 K) K e + f2_bar + M21 S V_des_dot + M21 S_dot V_des + C21 S V_des
+    + K_dr r, with f2_bar = C22 q_r_des_dot + M22 q_r_des_ddot + G2 (eq. 31) [N m].
+
+    `terms`: the model at the measured state; `V_des`, `V_des_dot`: the platform's eq. 17 output and its
+    exact derivative. Closed loop: eq. 34.
+    """
+    M22, C22 = terms.M22, terms.C22
+    e, r = errors.e, errors.r
+    f2_bar = C22 @ arm_ref.q_r_des_dot + M22 @ arm_ref.q_r_des_ddot + terms.G2
+    return (M22 @ K @ r + (C22 - M22 @ K) @ K @ e + f2_bar + terms.M21 @ terms.S @ V_des_dot
+            + terms.M21 @ terms.S_dot @ V_des + terms.C21 @ terms.S @ V_des + K_dr @ r)
+
+
+@dataclass(frozen=True)
+class ArmOutput:
+    """Everything the arm controller computes in one tick: `tau_r` [N m], the errors, z = V - V_des, terms."""
+
+    tau_r: Array
+    errors: ArmErrors
+    z: Array
+    terms: ModelTerms
+
+
+class ArmController:
+    """The arm side of the decentralized controller (eq. 22, 32) on the controller's `model`."""
+
+    def __init__(self, model: Model, *, arm: ArmGains) -> None:
+        self.model = model
+        self.arm = arm
+
+    def compute(self, q: Array, nu: Array, arm_ref: ArmReference, V_des: Array, V_des_dot: Array, *,
+                terms: ModelTerms | None = None) -> ArmOutput:
+        """One tick. `q` = [x, y, phi, q1, q2, q3] [m, rad]; `nu` = [v, w, q1_dot, q2_dot, q3_dot] measured.
+
+        `terms`: the model at this very state, if the caller has it already (saves one evaluation).
+        """
+        q = np.asarray(q, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        V_des = np.asarray(V_des, dtype=float)
+        V_des_dot = np.asarray(V_des_dot, dtype=float)
+        errors = arm_errors(q[3:], nu[2:], arm_ref, self.arm.K)
+        if terms is None:
+            q_dot = np.concatenate([kin.S(float(q[2]), self.model.params.d) @ nu[:2], nu[2:]])
+            terms = self.model.terms(q, q_dot)
+        tau_r = arm_torque(terms, V_des=V_des, V_des_dot=V_des_dot, errors=errors, arm_ref=arm_ref,
+                           K=self.arm.K, K_dr=self.arm.K_dr)
+        return ArmOutput(tau_r=tau_r, errors=errors, z=nu[:2] - V_des, terms=terms)

@@ -1,0 +1,92 @@
+"""The computed-torque baseline of Section 5, on the constrained model.
+
+The paper applies Kp = diag(15, 15, 3, 50, 105, 85) and Kd = diag(0.01, 0.01, 0.03, 15, 0.06, 0.105) to
+the six coordinates q = [x, y, phi, q1, q2, q3], but the system has only five independent accelerations
+(the platform cannot accelerate sideways). The projection used here:
+
+1. Desired acceleration in the six coordinates (feedback linearization with PD):
+   q_ddot_des = q_ddot_ref + Kd e_dot + Kp e, e = q_ref - q (phi wrapped), e_dot = q_dot_ref - q_dot,
+   with q_ref = [x_r, y_r, phi_r, q_r_des], q_dot_ref = [S(phi_r) V_ref, q_r_des_dot],
+   q_ddot_ref = [S(phi_r) V_ref_dot + S_dot(phi_r, w_r) V_ref, q_r_des_ddot].
+2. Least-squares projection onto the admissible accelerations, q_ddot = S_f nu_dot + S_f_dot nu with
+   S_f = blockdiag(S, I3): nu_dot_des = S_f^+ (q_ddot_des - S_f_dot nu), S_f^+ = (S_f^T S_f)^-1 S_f^T.
+   The arm rows are kept exactly; on the platform the lateral component of the PD action (the part of
+   x, y normal to the heading) is dropped, which is why this baseline cannot remove a lateral error.
+3. Constrained inverse dynamics (eq. 9 for the whole robot, constraint force eliminated):
+   S_f^T M S_f nu_dot_des + S_f^T (C q_dot + M S_f_dot nu + G) = S_f^T B tau, with
+   S_f^T B = blockdiag(S^T B_v, I3) = blockdiag(E^T, I3) invertible; solved for tau = [tau_v, tau_r].
+
+On the exactly known model this makes the arm errors obey e'' + Kd e' + Kp e = 0 exactly. With the
+paper's Kd the damping ratios Kd / (2 sqrt(Kp)) are 0.0013, 0.0013, 0.0087, 1.06, 0.0029, 0.0057.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from mm_description import kinematics as kin
+from mm_description.dynamics import M_R, N, P_V, Model
+from numpy.typing import NDArray
+
+from mm_control.gains import ComputedTorqueGains
+from mm_control.trajectory import ArmReference, PlatformReference, wrap_angle
+
+Array = NDArray[np.float64]
+
+
+def reference_state(platform_ref: PlatformReference, arm_ref: ArmReference, *, d: float) -> tuple[Array, Array, Array]:
+    """q_ref, q_dot_ref, q_ddot_ref (6,) of the reference in the paper's coordinates [m, rad, /s, /s^2]."""
+    phi_r = platform_ref.phi_r
+    S_r = kin.S(phi_r, d)
+    S_r_dot = kin.S_dot(phi_r, platform_ref.w_r, d)
+    q_ref = np.concatenate([platform_ref.q_v_r, arm_ref.q_r_des])
+    q_dot_ref = np.concatenate([S_r @ platform_ref.V_ref, arm_ref.q_r_des_dot])
+    q_ddot_ref = np.concatenate([S_r @ platform_ref.V_ref_dot + S_r_dot @ platform_ref.V_ref, arm_ref.q_r_des_ddot])
+    return q_ref, q_dot_ref, q_ddot_ref
+
+
+@dataclass(frozen=True)
+class ComputedTorqueOutput:
+    """`tau_v` [tau_R, tau_L] and `tau_r` [tau_1..3] [N m]; `e`, `e_dot` (6,) the errors of step 1;
+    `q_ddot_des` (6,) and `nu_dot_des` (5,) the desired accelerations before and after the projection."""
+
+    tau_v: Array
+    tau_r: Array
+    e: Array
+    e_dot: Array
+    q_ddot_des: Array
+    nu_dot_des: Array
+
+
+class ComputedTorqueController:
+    """The Section 5 baseline (see the module docstring for the projection) on the controller's `model`."""
+
+    def __init__(self, model: Model, *, gains: ComputedTorqueGains) -> None:
+        self.model = model
+        self.gains = gains
+
+    def compute(self, q: Array, nu: Array, platform_ref: PlatformReference, arm_ref: ArmReference) -> ComputedTorqueOutput:
+        """One tick. `q` = [x, y, phi, q1, q2, q3] [m, rad]; `nu` = [v, w, q1_dot, q2_dot, q3_dot] measured."""
+        q = np.asarray(q, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        params = self.model.params
+        q_ref, q_dot_ref, q_ddot_ref = reference_state(platform_ref, arm_ref, d=params.d)
+        S = kin.S(float(q[2]), params.d)
+        q_dot = np.concatenate([S @ nu[:2], nu[2:]])
+        e = q_ref - q
+        e[2] = wrap_angle(float(e[2]))
+        e_dot = q_dot_ref - q_dot
+        q_ddot_des = q_ddot_ref + self.gains.Kd @ e_dot + self.gains.Kp @ e
+        terms = self.model.terms(q, q_dot)
+        Sf = np.zeros((N, 5))
+        Sf[:P_V, :2] = S
+        Sf[P_V:, 2:] = np.eye(M_R)
+        Sf_dot_nu = np.concatenate([terms.S_dot @ nu[:2], np.zeros(M_R)])
+        nu_dot_des = np.linalg.lstsq(Sf, q_ddot_des - Sf_dot_nu, rcond=None)[0]
+        rhs = Sf.T @ (terms.M @ (Sf @ nu_dot_des + Sf_dot_nu) + terms.C @ q_dot + terms.G)
+        # S_f^T B = blockdiag(S^T B_v, I3); S^T B_v = E^T (mm_description.kinematics.B_v).
+        tau_v = kin.wheel_torques(rhs[:2], params)
+        tau_r = rhs[2:]
+        return ComputedTorqueOutput(tau_v=tau_v, tau_r=tau_r, e=e, e_dot=e_dot, q_ddot_des=q_ddot_des,
+                                    nu_dot_des=nu_dot_des)

@@ -1,0 +1,224 @@
+"""Controller gains as frozen, self-validating configs, and their loader (paper Section 5).
+
+The values live once, in ``mm_control/config/gains.yaml`` (ROS 2 params-file format keyed by node
+name); :func:`load_gains` reads it. Every check raises :class:`mm_description.errors.ConfigError`
+naming the field, the value and the allowed range.
+
+Matrix gains are given either as their diagonal (a list of n numbers) or as n rows of n numbers;
+they are stored as read-only (n, n) float arrays and must be symmetric positive definite.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from mm_description.errors import ConfigError
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+#: Section of the params file every node reads (ROS 2 wildcard).
+WILDCARD = "/**"
+PLATFORM_NODE = "platform_controller"
+ARM_NODE = "arm_controller"
+COMPUTED_TORQUE_NODE = "computed_torque_controller"
+
+
+def default_gains_path() -> Path:
+    """Path of the shipped ``config/gains.yaml`` (package data)."""
+    return Path(str(resources.files("mm_control").joinpath("config", "gains.yaml")))
+
+
+def positive_scalar(name: str, value: object, *, source: str | None = None) -> float:
+    """`value` as a finite float > 0, or ConfigError naming `name`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(name, value, "a finite number > 0", source=source)
+    v = float(value)
+    if not math.isfinite(v) or v <= 0.0:
+        raise ConfigError(name, value, "a finite number > 0", source=source)
+    return v
+
+
+def pd_matrix(name: str, value: object, n: int, *, source: str | None = None) -> Array:
+    """`value` (n diagonal entries, n rows of n, or n*n row-major) as a read-only symmetric positive definite (n, n) array.
+
+    Raises ConfigError naming `name` for a wrong shape, a non-finite entry, an asymmetric matrix or a
+    non-positive eigenvalue.
+    """
+    allowed = f"{n} finite numbers > 0 (diagonal) or a symmetric positive definite {n}x{n} matrix"
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(name, value, allowed, source=source) from None
+    if isinstance(value, (str, bytes)) or a.dtype == object:
+        raise ConfigError(name, value, allowed, source=source)
+    if a.shape == (n,):
+        a = np.diag(a)
+    elif a.shape == (n * n,):  # a flat row-major matrix, as a ROS double-array parameter carries it
+        a = a.reshape(n, n)
+    if a.shape != (n, n) or not np.all(np.isfinite(a)):
+        raise ConfigError(name, value, allowed, source=source)
+    if not np.allclose(a, a.T, rtol=1e-12, atol=1e-12):
+        raise ConfigError(name, value, f"{allowed}; this one is not symmetric", source=source)
+    eig_min = float(np.linalg.eigvalsh(a).min())
+    if eig_min <= 0.0:
+        raise ConfigError(name, value, f"{allowed}; smallest eigenvalue is {eig_min:.6g}", source=source)
+    a = 0.5 * (a + a.T)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class KinematicGains:
+    """Gains of the kinematic controller, eq. 17: all > 0.
+
+    `kx` [1/s] on the longitudinal error x~; `k1` [1/m^2] on the lateral error y~ (also the weight of
+    the heading term of W, eq. 18); `k2` [1/m] on sin(phi~).
+    """
+
+    kx: float
+    k1: float
+    k2: float
+    source: str | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("kx", "k1", "k2"):
+            object.__setattr__(self, name, positive_scalar(name, getattr(self, name), source=self.source))
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class PlatformGains:
+    """Gain of the platform torque law, eq. 25: K_dv (2x2, symmetric positive definite).
+
+    Acts on z = V - V_des = [v - v_des, w - w_des]; entries [N s/m] (v row) and [N m s/rad] (w row).
+    """
+
+    K_dv: Array
+    source: str | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "K_dv", pd_matrix("K_dv", self.K_dv, 2, source=self.source))
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ArmGains:
+    """Gains of the arm: K of the sliding surface r = e_dot + K e (eq. 22) [1/s], and K_dr of eq. 32.
+
+    Both 3x3 symmetric positive definite; K_dr in [N m s/rad]. K also enters the platform law eq. 25.
+    """
+
+    K: Array
+    K_dr: Array
+    source: str | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "K", pd_matrix("K", self.K, 3, source=self.source))
+        object.__setattr__(self, "K_dr", pd_matrix("K_dr", self.K_dr, 3, source=self.source))
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ComputedTorqueGains:
+    """Gains of the computed-torque baseline (Section 5) on q = [x, y, phi, q1, q2, q3]: 6x6 each.
+
+    `Kp` [1/s^2], `Kd` [1/s]: desired q_ddot = q_ddot_ref + Kd e_dot + Kp e (see computed_torque.py).
+    """
+
+    Kp: Array
+    Kd: Array
+    source: str | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "Kp", pd_matrix("Kp", self.Kp, 6, source=self.source))
+        object.__setattr__(self, "Kd", pd_matrix("Kd", self.Kd, 6, source=self.source))
+
+    @property
+    def damping_ratios(self) -> Array:
+        """zeta_i = Kd_ii / (2 sqrt(Kp_ii)) of each decoupled error equation e'' + Kd e' + Kp e = 0."""
+        return np.diag(self.Kd) / (2.0 * np.sqrt(np.diag(self.Kp)))
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Gains:
+    """Every gain of the paper, as read from one params file."""
+
+    kinematic: KinematicGains
+    platform: PlatformGains
+    arm: ArmGains
+    computed_torque: ComputedTorqueGains
+
+
+def node_parameters(node: str, *, path: str | Path | None = None) -> dict[str, Any]:
+    """The ``ros__parameters`` a node named `node` gets from the params file: wildcard merged with its own.
+
+    `path`: a params file; None for the shipped ``config/gains.yaml``.
+    """
+    p = Path(path) if path is not None else default_gains_path()
+    source = str(p)
+    try:
+        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError("path", source, f"a readable params file ({exc.strerror})", source=source) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError("yaml", str(exc).splitlines()[0], "valid YAML", source=source) from None
+    if not isinstance(doc, Mapping):
+        raise ConfigError("document", type(doc).__name__, "a mapping of node names", source=source)
+    merged: dict[str, Any] = {}
+    for section in (WILDCARD, node):
+        entry = doc.get(section)
+        if entry is None:
+            continue
+        params = entry.get("ros__parameters") if isinstance(entry, Mapping) else None
+        if not isinstance(params, Mapping):
+            raise ConfigError(f"{section}.ros__parameters", entry, "a mapping of parameter names", source=source)
+        merged.update(params)
+    return merged
+
+
+def _required(params: Mapping[str, Any], node: str, name: str, source: str) -> Any:
+    if name not in params:
+        raise ConfigError(f"{node}.{name}", None, "present (missing from the file)", source=source)
+    return params[name]
+
+
+def load_gains(path: str | Path | None = None) -> Gains:
+    """Read every gain from a ROS 2 params file (default: the shipped ``config/gains.yaml``).
+
+    Raises ConfigError naming the file, the parameter, its value and the allowed range.
+    """
+    source = str(Path(path) if path is not None else default_gains_path())
+    pc = node_parameters(PLATFORM_NODE, path=source)
+    ac = node_parameters(ARM_NODE, path=source)
+    ct = node_parameters(COMPUTED_TORQUE_NODE, path=source)
+    return Gains(
+        kinematic=KinematicGains(kx=_required(pc, PLATFORM_NODE, "kx", source),
+                                 k1=_required(pc, PLATFORM_NODE, "k1", source),
+                                 k2=_required(pc, PLATFORM_NODE, "k2", source), source=source),
+        platform=PlatformGains(K_dv=_required(pc, PLATFORM_NODE, "K_dv", source), source=source),
+        arm=ArmGains(K=_required(ac, ARM_NODE, "K", source), K_dr=_required(ac, ARM_NODE, "K_dr", source),
+                     source=source),
+        computed_torque=ComputedTorqueGains(Kp=_required(ct, COMPUTED_TORQUE_NODE, "Kp", source),
+                                            Kd=_required(ct, COMPUTED_TORQUE_NODE, "Kd", source),
+                                            source=source),
+    )
+
+
+def diagonal(a: Array) -> list[float]:
+    """The diagonal of a gain matrix as plain floats (for ROS parameters and reports)."""
+    return [float(x) for x in np.diag(a)]
+
+
+def is_diagonal(a: Array) -> bool:
+    """True when the gain matrix `a` has no off-diagonal entries."""
+    return bool(np.all(a == np.diag(np.diag(a))))
+
+
+def as_sequence(value: Sequence[float] | Array) -> list[float]:
+    """A flat list of floats (helper for ROS double-array parameters)."""
+    return [float(x) for x in np.asarray(value, dtype=float).ravel()]

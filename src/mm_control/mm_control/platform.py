@@ -1,0 +1,165 @@
+"""The platform subsystem's laws: Kanayama errors (eq. 15), kinematic controller (eq. 17) with its exact
+time derivative, and the torque law (eq. 20-25).
+
+Names. The paper writes V_d both for the reference velocity of eq. 15-17 and for the kinematic
+controller's output in eq. 20-32. Here `V_ref` = [v_r, w_r] is the reference (trajectory) velocity and
+`V_des` = [v_des, w_des] the output of eq. 17, which the torque law tracks: z = V - V_des (eq. 20).
+
+Frames and units: q_v = [x, y, phi] is the pose of C in `odom` [m, m, rad]; V = [v, w] in `base_link`
+(v the forward speed of the axle midpoint G [m/s], w the yaw rate [rad/s]); torques [N m].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from mm_description import kinematics as kin
+from mm_description.dynamics import Model, ModelTerms
+from mm_description.params import RobotParams
+from numpy.typing import NDArray
+
+from mm_control.arm import ArmErrors, arm_errors
+from mm_control.gains import ArmGains, KinematicGains, PlatformGains
+from mm_control.trajectory import ArmReference, PlatformReference, wrap_angle
+
+Array = NDArray[np.float64]
+
+
+def kanayama_errors(q_v: Array, ref: PlatformReference) -> Array:
+    """Tracking errors [x~, y~, phi~] of eq. 15, in the robot's frame [m, m, rad]; phi~ wrapped to (-pi, pi].
+
+    x~ along the robot's heading, y~ to its left, phi~ = phi_r - phi.
+    """
+    x, y, phi = float(q_v[0]), float(q_v[1]), float(q_v[2])
+    c, s = math.cos(phi), math.sin(phi)
+    dx, dy = ref.x_r - x, ref.y_r - y
+    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(ref.phi_r - phi)])
+
+
+def kanayama_error_rates(errors: Array, V: Array, ref: PlatformReference, *, d: float) -> Array:
+    """Exact time derivative of eq. 15 along q_v_dot = S(q_v) V and q_v_r_dot = S(q_v_r) V_ref [m/s, m/s, rad/s].
+
+    x~' = w y~ - v + v_r cos phi~ - d w_r sin phi~
+    y~' = -w x~ - d w + v_r sin phi~ + d w_r cos phi~
+    phi~' = w_r - w
+    For d = 0 this is eq. 16 (Proposition 1); `d` [m] as in eq. 14.
+    """
+    xt, yt, pt = (float(a) for a in errors)
+    v, w = float(V[0]), float(V[1])
+    c, s = math.cos(pt), math.sin(pt)
+    return np.array([
+        w * yt - v + ref.v_r * c - d * ref.w_r * s,
+        -w * xt - d * w + ref.v_r * s + d * ref.w_r * c,
+        ref.w_r - w,
+    ])
+
+
+@dataclass(frozen=True)
+class KinematicCommand:
+    """Output of the kinematic controller at one instant.
+
+    `V_des` = [v_des, w_des] (eq. 17) [m/s, rad/s]; `V_des_dot` its exact time derivative
+    [m/s^2, rad/s^2]; `errors` = [x~, y~, phi~] (eq. 15); `error_rates` their derivative.
+    """
+
+    V_des: Array
+    V_des_dot: Array
+    errors: Array
+    error_rates: Array
+
+
+def kinematic_control(q_v: Array, V: Array, ref: PlatformReference, gains: KinematicGains, *,
+                      d: float) -> KinematicCommand:
+    """Eq. 17, V_des = [kx x~ + v_r cos phi~, w_r + k1 v_r y~ + k2 v_r sin phi~], and V_des_dot.
+
+    V_des_dot differentiates eq. 17 with the exact error rates of :func:`kanayama_error_rates` (which
+    need the measured V [m/s, rad/s]) and the reference accelerations v_r_dot, w_r_dot; it is what
+    eq. 25 and 32 call V_d_dot. Needs v_r > 0 for the stability of eq. 19.
+    """
+    errors = kanayama_errors(q_v, ref)
+    rates = kanayama_error_rates(errors, V, ref, d=d)
+    xt, yt, pt = errors
+    xt_dot, yt_dot, pt_dot = rates
+    c, s = math.cos(pt), math.sin(pt)
+    v_r, w_r, v_r_dot, w_r_dot = ref.v_r, ref.w_r, ref.v_r_dot, ref.w_r_dot
+    kx, k1, k2 = gains.kx, gains.k1, gains.k2
+    V_des = np.array([kx * xt + v_r * c, w_r + k1 * v_r * yt + k2 * v_r * s])
+    V_des_dot = np.array([
+        kx * xt_dot + v_r_dot * c - v_r * s * pt_dot,
+        w_r_dot + k1 * (v_r_dot * yt + v_r * yt_dot) + k2 * (v_r_dot * s + v_r * c * pt_dot),
+    ])
+    return KinematicCommand(V_des=V_des, V_des_dot=V_des_dot, errors=errors, error_rates=rates)
+
+
+@dataclass(frozen=True)
+class PlatformTorque:
+    """Output of the platform torque law: `tau_v_bar` (eq. 25) [N, N m] on [v, w]; `tau_v` = [tau_R, tau_L]
+    wheel torques [N m]; `z` = V - V_des (eq. 20) [m/s, rad/s]."""
+
+    tau_v_bar: Array
+    tau_v: Array
+    z: Array
+
+
+def platform_torque(terms: ModelTerms, *, V: Array, V_des: Array, V_des_dot: Array, arm_errors: ArmErrors,
+                    arm_ref: ArmReference, K: Array, K_dv: Array, params: RobotParams) -> PlatformTorque:
+    """Eq. 25 and tau_v = (S^T B_v)^-1 tau_v_bar.
+
+    tau_v_bar = S^T (C12 K e + M12 K (r - K e)) + M11_bar V_des_dot + C11_bar V_des + f1_bar - K_dv z,
+    f1_bar = S^T (M12 q_r_des_ddot + C12 q_r_des_dot + G1) (eq. 24), z = V - V_des (eq. 20).
+    `terms`: the model at the measured state (q, q_dot); `arm_errors`: e, r of eq. 22 (r - K e = e_dot);
+    `K` (3x3) [1/s], `K_dv` (2x2). The coupling S^T M12 r_dot of eq. 24 is not compensated (it is not
+    measurable); eq. 27 keeps it in the closed loop.
+    """
+    S = terms.S
+    e, r = arm_errors.e, arm_errors.r
+    z = np.asarray(V, dtype=float) - np.asarray(V_des, dtype=float)
+    f1_bar = S.T @ (terms.M12 @ arm_ref.q_r_des_ddot + terms.C12 @ arm_ref.q_r_des_dot + terms.G1)
+    tau_v_bar = (S.T @ (terms.C12 @ K @ e + terms.M12 @ K @ (r - K @ e))
+                 + terms.M11_bar @ V_des_dot + terms.C11_bar @ V_des + f1_bar - K_dv @ z)
+    return PlatformTorque(tau_v_bar=tau_v_bar, tau_v=kin.wheel_torques(tau_v_bar, params), z=z)
+
+
+@dataclass(frozen=True)
+class PlatformOutput:
+    """Everything the platform controller computes in one tick (see :class:`PlatformController`)."""
+
+    command: KinematicCommand
+    torque: PlatformTorque
+    arm_errors: ArmErrors
+    terms: ModelTerms
+
+    @property
+    def tau_v(self) -> Array:
+        """Wheel torques [tau_R, tau_L] [N m]."""
+        return self.torque.tau_v
+
+
+class PlatformController:
+    """The platform side of the decentralized controller: eq. 15-17 and 20-25 on a model.
+
+    `model`: the controller's model of the robot (mm_description.dynamics.Model; armature on by default).
+    """
+
+    def __init__(self, model: Model, *, kinematic: KinematicGains, platform: PlatformGains,
+                 arm: ArmGains) -> None:
+        self.model = model
+        self.kinematic = kinematic
+        self.platform = platform
+        self.arm = arm
+
+    def compute(self, q: Array, nu: Array, platform_ref: PlatformReference, arm_ref: ArmReference) -> PlatformOutput:
+        """One tick. `q` = [x, y, phi, q1, q2, q3] [m, rad]; `nu` = [v, w, q1_dot, q2_dot, q3_dot] measured."""
+        q = np.asarray(q, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        params = self.model.params
+        V = nu[:2]
+        command = kinematic_control(q[:3], V, platform_ref, self.kinematic, d=params.d)
+        errs = arm_errors(q[3:], nu[2:], arm_ref, self.arm.K)
+        q_dot = np.concatenate([kin.S(float(q[2]), params.d) @ V, nu[2:]])
+        terms = self.model.terms(q, q_dot)
+        torque = platform_torque(terms, V=V, V_des=command.V_des, V_des_dot=command.V_des_dot, arm_errors=errs,
+                                 arm_ref=arm_ref, K=self.arm.K, K_dv=self.platform.K_dv, params=params)
+        return PlatformOutput(command=command, torque=torque, arm_errors=errs, terms=terms)
