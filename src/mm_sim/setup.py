@@ -24,5 +24,5 @@ setup(
     install_requires=["setuptools"],
     extras_require={"pip": ["numpy", "pybullet", "PyYAML", "mm_description"]},
     zip_safe=False,
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["bridge = mm_sim.nodes.bridge:main"]},
 )

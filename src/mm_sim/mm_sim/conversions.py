@@ -1,0 +1,124 @@
+"""Messages <-> arrays for the bridge (the only mm_sim module besides nodes/ that imports ROS messages).
+
+Layouts: :mod:`mm_description.topics`. Every outgoing stamp is the sim time t_k of the tick.
+The fill_* functions write into a preallocated message (cheap per tick); parse_effort validates an
+incoming command and raises :class:`CommandRejected` with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from numpy.typing import NDArray
+from sensor_msgs.msg import JointState
+
+from mm_description.errors import MmError
+from mm_description.topics import ARM_JOINTS, BASE_FRAME, ODOM_FRAME, WHEEL_JOINTS
+from mm_sim.hardware import Measurement
+from mm_sim.plant import Truth
+
+Array = NDArray[np.float64]
+JOINT_NAMES: list[str] = list(WHEEL_JOINTS) + list(ARM_JOINTS)
+
+
+class CommandRejected(MmError, ValueError):
+    """An effort command is malformed; `reason` is a short counter key (e.g. ``non_finite``)."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        self.reason = reason
+        super().__init__(f"{reason}: {detail}")
+
+
+def time_msg(t_ns: int) -> Time:
+    """builtin_interfaces/Time of `t_ns` [ns]."""
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def stamp_ns(stamp: Time) -> int:
+    """Nanoseconds of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def joint_state(frame_id: str = "") -> JointState:
+    """A preallocated /joint_states message with the contract's joint names."""
+    msg = JointState()
+    msg.header.frame_id = frame_id
+    msg.name = JOINT_NAMES
+    return msg
+
+
+def fill_joint_state(msg: JointState, stamp: Time, m: Measurement, tau_applied: Array) -> JointState:
+    """Positions [rad] and velocities [rad/s] as the sensors report them, effort = torques applied
+    during the previous step [N m]; order WHEEL_JOINTS + ARM_JOINTS."""
+    msg.header.stamp = stamp
+    msg.position = [float(m.wheel_angles[0]), float(m.wheel_angles[1]), float(m.q_r[0]), float(m.q_r[1]),
+                    float(m.q_r[2])]
+    msg.velocity = [float(m.wheel_rates[0]), float(m.wheel_rates[1]), float(m.q_r_dot[0]), float(m.q_r_dot[1]),
+                    float(m.q_r_dot[2])]
+    msg.effort = [float(v) for v in tau_applied]
+    return msg
+
+
+def odometry() -> Odometry:
+    """A preallocated Odometry message, `odom` -> `base_link`."""
+    msg = Odometry()
+    msg.header.frame_id = ODOM_FRAME
+    msg.child_frame_id = BASE_FRAME
+    return msg
+
+
+def fill_odometry(msg: Odometry, stamp: Time, pose: Sequence[float], twist: Sequence[float],
+                  *, lateral_speed: float = 0.0) -> Odometry:
+    """Pose of C (x, y [m], yaw phi [rad], z = 0) in `odom`; twist in `base_link`: linear.x = v [m/s],
+    linear.y = lateral slip speed [m/s] (0 unless measured), angular.z = w [rad/s]."""
+    msg.header.stamp = stamp
+    p = msg.pose.pose
+    p.position.x, p.position.y = float(pose[0]), float(pose[1])
+    half = 0.5 * float(pose[2])
+    p.orientation.z, p.orientation.w = math.sin(half), math.cos(half)
+    msg.twist.twist.linear.x = float(twist[0])
+    msg.twist.twist.linear.y = float(lateral_speed)
+    msg.twist.twist.angular.z = float(twist[1])
+    return msg
+
+
+def fill_truth(msg: Odometry, stamp: Time, truth: Truth) -> Odometry:
+    """/ground_truth/odom from the plant's exact state."""
+    return fill_odometry(msg, stamp, truth.q[:3], truth.V, lateral_speed=truth.lateral_speed)
+
+
+def parse_effort(msg: JointState, names: Sequence[str]) -> Array:
+    """The effort vector in the order of `names` [N m]; raises :class:`CommandRejected`.
+
+    Rejected: names not exactly a permutation of `names` (``names``), effort length different from
+    the names (``length``), any non-finite effort (``non_finite``).
+    """
+    got = list(msg.name)
+    if len(got) != len(names) or set(got) != set(names):
+        raise CommandRejected("names", f"expected joints {list(names)}, got {got}")
+    effort = msg.effort
+    if len(effort) != len(got):
+        raise CommandRejected("length", f"{len(effort)} efforts for {len(got)} joints")
+    values = np.array([float(v) for v in effort])
+    if not np.isfinite(values).all():
+        raise CommandRejected("non_finite", f"effort {values.tolist()}")
+    if got == list(names):
+        return values
+    return values[[got.index(n) for n in names]]
+
+
+def diagnostics(stamp: Time, node_name: str, counters: dict[str, int | float], *, level_ok: bool,
+                message: str) -> DiagnosticArray:
+    """One DiagnosticStatus named after the node, with the counters as key/values."""
+    status = DiagnosticStatus(level=DiagnosticStatus.OK if level_ok else DiagnosticStatus.WARN, name=node_name,
+                              message=message, hardware_id="mm_sim")
+    status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(counters.items())]
+    out = DiagnosticArray()
+    out.header.stamp = stamp
+    out.status = [status]
+    return out

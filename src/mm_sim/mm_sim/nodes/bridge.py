@@ -1,0 +1,279 @@
+"""The bridge node: the simulated robot (plant + hardware + radio) on the ROS graph.
+
+Publishes /clock, /joint_states, /odom, /ground_truth/odom, /robot_description (transient local),
+/diagnostics; subscribes /mm/platform/wheel_effort and /mm/arm/joint_effort (layouts in
+:mod:`mm_description.topics`). All maths lives in :mod:`mm_sim.sim`; this shell converts messages
+(:mod:`mm_sim.conversions`) and runs the clock. Lockstep protocol and parameters: the README.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from mm_description import topics
+from mm_description.errors import ConfigError
+from mm_description.sync import StampSync
+from mm_description.urdf import generate_urdf
+from mm_sim import conversions as conv
+from mm_sim.bridge_config import PARAMETERS, BridgeConfig, Mode
+from mm_sim.config import HardwareConfig, load_hardware_file, load_preset
+from mm_sim.rate import control_rate_warning
+from mm_sim.sim import Simulator, make_plant
+
+WHEEL, ARM = "wheel", "arm"
+
+
+def _descriptor(name: str, default: Any) -> ParameterDescriptor:
+    spec = PARAMETERS[name]
+    text = spec.description + (f"; one of {list(spec.choices)}" if spec.choices else "")
+    d = ParameterDescriptor(description=text)
+    if spec.low is not None and spec.high is not None:
+        if isinstance(default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))]
+        elif isinstance(default, int) and not isinstance(default, bool):
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high))]
+    return d
+
+
+class Bridge(Node):
+    """The bridge node (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__("bridge")
+        defaults = BridgeConfig()
+        values: dict[str, Any] = {}
+        for name in PARAMETERS:
+            default = getattr(defaults, name)
+            if hasattr(default, "value"):
+                default = default.value
+            if isinstance(default, tuple):
+                default = [float(v) for v in default]
+            values[name] = self.declare_parameter(name, default, _descriptor(name, default)).value
+        self.cfg = cfg = BridgeConfig.from_mapping(values)
+        self.hw: HardwareConfig = load_hardware_file(cfg.hardware_file) if cfg.hardware_file else load_preset(cfg.hardware)
+        warning = control_rate_warning(cfg.control_rate_hz, self.hw.robot, armature=self.hw.actuators.armature,
+                                       K_dr=cfg.K_dr)
+        if warning:
+            self.get_logger().warning(warning)
+        self.sim = Simulator(make_plant(cfg.plant, self.hw, physics_dt=cfg.physics_dt), self.hw,
+                             control_dt=cfg.control_dt, seed=cfg.seed, watchdog_timeout_s=cfg.watchdog_timeout_s)
+        self.sim.reset(np.array(cfg.q0))
+        self._dt_ns = round(1e9 / cfg.control_rate_hz)
+
+        def qos(t: topics.Topic) -> QoSProfile:
+            durability = (DurabilityPolicy.TRANSIENT_LOCAL if t.durability is topics.Durability.TRANSIENT_LOCAL
+                          else DurabilityPolicy.VOLATILE)
+            return QoSProfile(depth=t.depth, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
+        self.pub_joints = self.create_publisher(JointState, cfg.joint_states_topic, qos(topics.JOINT_STATES))
+        self.pub_odom = self.create_publisher(conv.Odometry, cfg.odom_topic, qos(topics.ODOM))
+        self.pub_truth = self.create_publisher(conv.Odometry, cfg.ground_truth_topic, qos(topics.GROUND_TRUTH_ODOM))
+        self.pub_diag = self.create_publisher(conv.DiagnosticArray, cfg.diagnostics_topic, qos(topics.DIAGNOSTICS))
+        if cfg.publish_robot_description:
+            self.pub_urdf = self.create_publisher(String, cfg.robot_description_topic, qos(topics.ROBOT_DESCRIPTION))
+            self.pub_urdf.publish(String(data=generate_urdf(self.hw.robot)))
+        self.create_subscription(JointState, cfg.wheel_effort_topic, lambda m: self._on_effort(WHEEL, m),
+                                 qos(topics.WHEEL_EFFORT))
+        self.create_subscription(JointState, cfg.arm_effort_topic, lambda m: self._on_effort(ARM, m),
+                                 qos(topics.ARM_EFFORT))
+        self._names = {WHEEL: topics.WHEEL_JOINTS, ARM: topics.ARM_JOINTS}
+        self._topic_of = {WHEEL: cfg.wheel_effort_topic, ARM: cfg.arm_effort_topic}
+        self._msg_joints, self._msg_odom, self._msg_truth = conv.joint_state(), conv.odometry(), conv.odometry()
+        self._sync: StampSync[np.ndarray] = StampSync((WHEEL, ARM), max_pending=4)
+        self._current: dict[str, np.ndarray] = {}  # valid commands stamped t_k (lockstep)
+        self._newest: dict[str, tuple[int, float, np.ndarray]] = {}  # realtime: (stamp ns, wall s, effort)
+        self.counters: dict[str, int] = {"rejected": 0, "lockstep_timeouts": 0, "missed_ticks": 0}
+        for side in (WHEEL, ARM):
+            self.counters[f"rejected.{self._topic_of[side]}"] = 0
+        self._last_reject_log = -1e9
+        self.done = False
+        self._waiting = False
+        self._deadline = 0.0
+        self._started = False
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
+        self._watch_timer = None
+        self._rt_timer = None
+        self._rt_next = 0.0
+        self.get_logger().info(
+            f"bridge: plant {cfg.plant.value}, hardware {self.hw.name}, {cfg.mode.value}, control "
+            f"{cfg.control_rate_hz:g} Hz, physics {cfg.physics_rate_hz:g} Hz, seed {cfg.seed}")
+
+    # -- start-up ---------------------------------------------------------------------------------------
+
+    def _graph_ready(self) -> bool:
+        c = self.cfg
+        return (self.count_publishers(c.wheel_effort_topic) > 0 and self.count_publishers(c.arm_effort_topic) > 0
+                and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0)
+
+    def _try_start(self) -> None:
+        if self._started or (self.cfg.wait_for_graph and not self._graph_ready()):
+            return
+        self._started = True
+        self._start_timer.cancel()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.cfg.mode is Mode.LOCKSTEP:
+            period = min(0.01, self.cfg.lockstep_timeout_s / 4.0)
+            self._watch_timer = self.create_timer(period, self._check_deadline, clock=steady)
+            self._publish_tick()
+        else:
+            self._rt_next = time.monotonic()
+            self._rt_timer = self.create_timer(self.cfg.control_dt, self._realtime_tick, clock=steady)
+
+    # -- one tick -----------------------------------------------------------------------------------------
+
+    def _publish_tick(self) -> None:
+        """Publish /clock t_k and the state stamped t_k; in lockstep, start waiting for the commands."""
+        ob = self.sim.observe()
+        t_ns = ob.k * self._dt_ns
+        stamp = conv.time_msg(t_ns)
+        self.pub_clock.publish(ClockMsg(clock=stamp))
+        self.pub_joints.publish(conv.fill_joint_state(self._msg_joints, stamp, ob.measurement, ob.tau_applied))
+        m = ob.measurement
+        self.pub_odom.publish(conv.fill_odometry(self._msg_odom, stamp, m.odom_pose, m.odom_twist))
+        self.pub_truth.publish(conv.fill_truth(self._msg_truth, stamp, ob.truth))
+        if ob.k % self.cfg.diagnostics_period_ticks == 0:
+            self._publish_diagnostics(stamp)
+        self._tick_ns = t_ns
+        self._current = {}
+        self._waiting = True
+        self._deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+
+    def _advance(self, wheel: np.ndarray | None, arm: np.ndarray | None) -> None:
+        self._waiting = False
+        self.sim.advance(wheel, arm)
+        if self.cfg.duration_ticks and self.sim.k >= self.cfg.duration_ticks:
+            self._finish()
+            return
+        if self.cfg.mode is Mode.LOCKSTEP:
+            self._publish_tick()
+
+    def _finish(self) -> None:
+        self._publish_tick()  # the final state at t_end, so a recorder sees the whole run
+        self._waiting = False
+        self._publish_diagnostics(conv.time_msg(self.sim.k * self._dt_ns))
+        # Reliable delivery of the last messages before the process exits (bounded wait).
+        for pub in (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_diag):
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.done = True
+
+    def _check_deadline(self) -> None:
+        if not self._waiting or self.done or time.monotonic() < self._deadline:
+            return
+        self.counters["lockstep_timeouts"] += 1
+        self._log_throttled(f"lockstep timeout at t = {self._tick_ns * 1e-9:.3f} s: missing "
+                            f"{sorted({WHEEL, ARM} - set(self._current))}; zero torque")
+        self._advance(self._current.get(WHEEL), self._current.get(ARM))
+
+    def _realtime_tick(self) -> None:
+        if self.done:
+            return
+        now = time.monotonic()
+        if now - self._rt_next > self.cfg.control_dt:
+            self.counters["missed_ticks"] += 1
+        self._rt_next = max(self._rt_next + self.cfg.control_dt, now - self.cfg.control_dt)
+        self._publish_tick()
+        self._waiting = False
+        commands: dict[str, np.ndarray | None] = {}
+        for side in (WHEEL, ARM):
+            newest = self._newest.get(side)
+            fresh = newest is not None and now - newest[1] <= self.cfg.watchdog_timeout_s
+            commands[side] = newest[2] if fresh and newest is not None else None
+        self._advance(commands[WHEEL], commands[ARM])
+
+    # -- commands ------------------------------------------------------------------------------------------
+
+    def _reject(self, side: str, reason: str, text: str) -> None:
+        self.counters["rejected"] += 1
+        self.counters[f"rejected.{self._topic_of[side]}"] += 1
+        key = f"rejected.{reason}"
+        self.counters[key] = self.counters.get(key, 0) + 1
+        self._log_throttled(f"rejected command on {self._topic_of[side]}: {text}")
+
+    def _log_throttled(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_reject_log >= 1.0:
+            self._last_reject_log = now
+            self.get_logger().warning(text)
+
+    def _on_effort(self, side: str, msg: JointState) -> None:
+        try:
+            effort = conv.parse_effort(msg, self._names[side])
+            t_ns = conv.stamp_ns(msg.header.stamp)
+        except conv.CommandRejected as err:
+            self._reject(side, err.reason, str(err))
+            return
+        if self.done or not self._started:
+            return
+        if self.cfg.mode is Mode.REALTIME:
+            last = self._newest.get(side)
+            if (last is not None and t_ns <= last[0]) or t_ns > self.sim.k * self._dt_ns:
+                self._reject(side, "stamp", f"stamp {t_ns * 1e-9:.6f} s is not newer than the last command "
+                                            "or lies in the future")
+                return
+            self._newest[side] = (t_ns, time.monotonic(), effort)
+            return
+        if not self._waiting or t_ns != self._tick_ns:
+            self._reject(side, "stamp", f"stamp {t_ns * 1e-9:.6f} s, the bridge waits for t_k = "
+                                        f"{self._tick_ns * 1e-9:.6f} s")
+            return
+        complete = self._sync.put(side, t_ns, effort)
+        if side in self._current and complete is None:
+            self._reject(side, "duplicate", f"second command for t_k = {t_ns * 1e-9:.6f} s")
+            return
+        self._current[side] = effort
+        if complete is not None:
+            self._advance(complete[WHEEL], complete[ARM])
+
+    def _publish_diagnostics(self, stamp: Any) -> None:
+        counters: dict[str, int | float] = dict(self.counters)
+        counters.update(self.sim.counters())
+        bad = counters["rejected"] + counters["lockstep_timeouts"] + counters["watchdog_trips"]
+        self.pub_diag.publish(conv.diagnostics(stamp, self.get_name(), counters, level_ok=bad == 0,
+                                               message="ok" if bad == 0 else "commands rejected or missing"))
+
+    def destroy_node(self) -> None:
+        self.sim.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the bridge until `duration_s` of sim time (exit 0) or a shutdown signal."""
+    rclpy.init(args=args)
+    node: Bridge | None = None
+    code = 0
+    try:
+        node = Bridge()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.done:
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as err:
+        print(f"bridge: invalid parameter: {err}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()
