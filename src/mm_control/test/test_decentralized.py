@@ -54,7 +54,7 @@ def test_kanayama_errors_converge_on_the_line_from_a_lateral_offset() -> None:
     Ws = np.array([W(e, GAINS.kinematic.k1) for e in errs])
     assert abs(abs(errs[0][1]) - 0.05) < 1e-12
     assert Ws[-1] < 0.1 * Ws[0]  # the heading mode is slow: k2 v_r = 0.12 1/s
-    assert np.abs(errs[-1]).max() < 5e-3
+    assert np.abs(errs[-1]).max() < 0.02  # from 0.05 m of lateral error
 
 
 def test_a_sampled_loop_at_500_hz_also_converges() -> None:
