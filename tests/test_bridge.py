@@ -142,7 +142,7 @@ def test_equal_wheel_torques_drive_straight() -> None:
     run = Run(wheels_and_hold(0.04, 0.04), params={**BASE, "plant": "pybullet", "hardware": "ideal",
                                                    "duration_s": 0.5})
     assert run.returncode == 0, run.output
-    assert len(run.truth) == 251
+    assert len(run.truth) == 250  # one state per tick; the state at t_end is not published
     pose = run.truth_pose()[-1]
     assert pose[0] > 0.03
     assert abs(pose[1]) < 1e-3 and abs(pose[2]) < 1e-3
@@ -168,7 +168,7 @@ def test_encoder_odometry_stays_within_1_mm_of_ground_truth_over_a_10_s_straight
     run = Run(ctl, params={**BASE, "plant": "pybullet", "hardware": "paper", "duration_s": 10.0,
                            "diagnostics_period_ticks": 1000})
     assert run.returncode == 0, run.output
-    assert len(run.odom) == len(run.truth) == 5001
+    assert len(run.odom) == len(run.truth) == 5000
     odom = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in run.odom])
     truth = run.truth_pose()[:, :2]
     assert truth[-1, 0] > 1.0
@@ -211,10 +211,10 @@ def test_model_plant_through_the_bridge_matches_forward_dynamics_integrated_alon
     expected_arr = np.array(expected)
     pose = run.truth_pose()
     arm = np.array([m.position[2:5] for m in run.joint_states])
-    assert len(pose) == ticks + 1
-    assert np.abs(expected_arr[-1, :2] - expected_arr[0, :2]).max() > 0.01  # it moved
-    np.testing.assert_allclose(pose, expected_arr[:, :3], atol=1e-9)
-    np.testing.assert_allclose(arm, expected_arr[:, 3:], atol=1e-9)
+    assert len(pose) == ticks  # states at t_0 .. t_{N-1}
+    assert np.abs(expected_arr[-2, :2] - expected_arr[0, :2]).max() > 0.01  # it moved
+    np.testing.assert_allclose(pose, expected_arr[:-1, :3], atol=1e-9)
+    np.testing.assert_allclose(arm, expected_arr[:-1, 3:], atol=1e-9)
 
 
 def test_two_lockstep_runs_with_the_same_seed_are_bit_identical(tmp_path: Path) -> None:
@@ -230,7 +230,7 @@ def test_two_lockstep_runs_with_the_same_seed_are_bit_identical(tmp_path: Path) 
     a, b = Run(ctl, params=params), Run(ctl, params=params)
     assert a.returncode == b.returncode == 0, a.output + b.output
     for topic in a.raw:
-        assert len(a.raw[topic]) == 151
+        assert len(a.raw[topic]) == 150
         assert a.raw[topic] == b.raw[topic], topic
     assert a.counter("radio.command_lost") > 0  # the seeded radio was really exercised
     c = Run(ctl, params={**params, "seed": 12})
@@ -287,6 +287,6 @@ def test_nan_and_malformed_commands_are_rejected_without_a_crash() -> None:
     assert run.counter("rejected.names") == 3
     assert run.counter("rejected.length") == 1
     assert run.counter("lockstep_timeouts") == len(bad)
-    assert len(run.joint_states) == 51
+    assert len(run.joint_states) == 50
     # after the bad ticks the reordered command is applied: R = 0.05, L = 0.02 (one tick of radio delay)
     assert run.joint_states[-1].effort[:2] == pytest.approx([0.05, 0.02])

@@ -62,6 +62,8 @@ PARAMETERS: dict[str, Spec] = {
     "joint_states_topic": Spec("sensor_msgs/JointState out: wheels (encoders) and arm (servos)"),
     "odom_topic": Spec("nav_msgs/Odometry out: microcontroller dead reckoning"),
     "ground_truth_topic": Spec("nav_msgs/Odometry out: physics truth"),
+    "ground_truth_joint_states_topic": Spec("sensor_msgs/JointState out: exact joint angles and rates, applied "
+                                            "torques (analysis only)"),
     "wheel_effort_topic": Spec("sensor_msgs/JointState in: right, left wheel torque [N m]"),
     "arm_effort_topic": Spec("sensor_msgs/JointState in: q1..q3 torque [N m]"),
     "diagnostics_topic": Spec("diagnostic_msgs/DiagnosticArray out: counters"),
@@ -91,6 +93,7 @@ class BridgeConfig:
     joint_states_topic: str = topics.JOINT_STATES.name
     odom_topic: str = topics.ODOM.name
     ground_truth_topic: str = topics.GROUND_TRUTH_ODOM.name
+    ground_truth_joint_states_topic: str = topics.GROUND_TRUTH_JOINT_STATES.name
     wheel_effort_topic: str = topics.WHEEL_EFFORT.name
     arm_effort_topic: str = topics.ARM_EFFORT.name
     diagnostics_topic: str = topics.DIAGNOSTICS.name

@@ -92,6 +92,16 @@ def fill_truth(msg: Odometry, stamp: Time, truth: Truth) -> Odometry:
     return fill_odometry(msg, stamp, truth.q[:3], truth.V, lateral_speed=truth.lateral_speed)
 
 
+def fill_truth_joint_state(msg: JointState, stamp: Time, truth: Truth) -> JointState:
+    """/ground_truth/joint_states: exact angles [rad] and rates [rad/s] of the plant, effort = the motor
+    torques applied during the last physics step [N m]; order WHEEL_JOINTS + ARM_JOINTS."""
+    msg.header.stamp = stamp
+    msg.position = [float(truth.wheel_angles[0]), float(truth.wheel_angles[1]), *(float(v) for v in truth.q[3:6])]
+    msg.velocity = [float(truth.wheel_rates[0]), float(truth.wheel_rates[1]), *(float(v) for v in truth.q_r_dot)]
+    msg.effort = [float(v) for v in truth.tau_motor]
+    return msg
+
+
 def parse_effort(msg: JointState, names: Sequence[str]) -> Array:
     """The effort vector in the order of `names` [N m]; raises :class:`CommandRejected`.
 

@@ -83,6 +83,8 @@ class Bridge(Node):
         self.pub_joints = self.create_publisher(JointState, cfg.joint_states_topic, qos(topics.JOINT_STATES))
         self.pub_odom = self.create_publisher(conv.Odometry, cfg.odom_topic, qos(topics.ODOM))
         self.pub_truth = self.create_publisher(conv.Odometry, cfg.ground_truth_topic, qos(topics.GROUND_TRUTH_ODOM))
+        self.pub_truth_joints = self.create_publisher(JointState, cfg.ground_truth_joint_states_topic,
+                                                      qos(topics.GROUND_TRUTH_JOINT_STATES))
         self.pub_diag = self.create_publisher(conv.DiagnosticArray, cfg.diagnostics_topic, qos(topics.DIAGNOSTICS))
         if cfg.publish_robot_description:
             self.pub_urdf = self.create_publisher(String, cfg.robot_description_topic, qos(topics.ROBOT_DESCRIPTION))
@@ -94,6 +96,7 @@ class Bridge(Node):
         self._names = {WHEEL: topics.WHEEL_JOINTS, ARM: topics.ARM_JOINTS}
         self._topic_of = {WHEEL: cfg.wheel_effort_topic, ARM: cfg.arm_effort_topic}
         self._msg_joints, self._msg_odom, self._msg_truth = conv.joint_state(), conv.odometry(), conv.odometry()
+        self._msg_truth_joints = conv.joint_state()
         self._sync: StampSync[np.ndarray] = StampSync((WHEEL, ARM), max_pending=4)
         self._current: dict[str, np.ndarray] = {}  # valid commands stamped t_k (lockstep)
         self._newest: dict[str, tuple[int, float, np.ndarray]] = {}  # realtime: (stamp ns, wall s, effort)
@@ -147,6 +150,7 @@ class Bridge(Node):
         m = ob.measurement
         self.pub_odom.publish(conv.fill_odometry(self._msg_odom, stamp, m.odom_pose, m.odom_twist))
         self.pub_truth.publish(conv.fill_truth(self._msg_truth, stamp, ob.truth))
+        self.pub_truth_joints.publish(conv.fill_truth_joint_state(self._msg_truth_joints, stamp, ob.truth))
         if ob.k % self.cfg.diagnostics_period_ticks == 0:
             self._publish_diagnostics(stamp)
         self._tick_ns = t_ns
@@ -164,11 +168,13 @@ class Bridge(Node):
             self._publish_tick()
 
     def _finish(self) -> None:
-        self._publish_tick()  # the final state at t_end, so a recorder sees the whole run
+        # The state at t_end is not published: every tick that was published got its commands, so
+        # each per-tick topic of the run holds exactly duration_ticks messages.
         self._waiting = False
         self._publish_diagnostics(conv.time_msg(self.sim.k * self._dt_ns))
         # Reliable delivery of the last messages before the process exits (bounded wait).
-        for pub in (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_diag):
+        for pub in (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_truth_joints,
+                    self.pub_diag):
             pub.wait_for_all_acked(Duration(seconds=1.0))
         self.done = True
 
