@@ -503,6 +503,7 @@ class BagWriter:
         self._start_ns: int | None = None
         self._end_ns: int | None = None
         self._message_count = 0
+        self._flushed_count = 0
         self._closed = False
 
     # ------------------------------------------------------------------ properties
@@ -526,6 +527,11 @@ class BagWriter:
     def message_count(self) -> int:
         """Messages written so far, all topics."""
         return self._message_count
+
+    @property
+    def flushed_message_count(self) -> int:
+        """Messages handed to the operating system so far: what a SIGKILL now would not lose."""
+        return self._flushed_count
 
     @property
     def closed(self) -> bool:
@@ -637,6 +643,7 @@ class BagWriter:
         self._check_open()
         self._mcap.flush()
         self._pending_bytes = 0
+        self._flushed_count = self._message_count
         self._last_flush = self._clock()
 
     def maybe_flush(self) -> bool:
@@ -662,6 +669,7 @@ class BagWriter:
             self._mcap.finish()
             self._file.flush()
             os.fsync(self._file.fileno())
+            self._flushed_count = self._message_count
         finally:
             self._file.close()
         text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False, default_flow_style=False)
@@ -781,6 +789,8 @@ class BagInfo:
 
 def _load_metadata(bag_dir: Path) -> dict[str, object]:
     meta_path = bag_dir / "metadata.yaml"
+    if not bag_dir.is_dir():
+        raise BagError(f"bag directory {bag_dir} does not exist")
     if not meta_path.is_file():
         if any(bag_dir.glob("*.mcap")):
             raise BagDamagedError(f"{bag_dir} has no metadata.yaml (was its recorder killed?); run recover() on it")

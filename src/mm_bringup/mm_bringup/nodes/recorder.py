@@ -1,0 +1,347 @@
+"""rclpy shell ``recorder``: every topic of the contract into one rosbag2/MCAP bag.
+
+Subscribes, with ``raw=True``, to every topic of :data:`mm_description.topics.ALL` (QoS of the
+contract: reliable, keep-last, transient local for ``/robot_description``) and writes the exact
+received CDR bytes to a :class:`mm_bringup.bag.BagWriter` at the ``output`` directory.
+
+Log time. Each message's MCAP log time (and rosbag2 receive time) is the latest value received
+on the clock topic (``/clock``, sim time) when the recorder takes the message, in [ns]; before
+the first ``/clock`` it is 0. A ``/clock`` message is logged at its own value. Log time is
+therefore sim time and the bag is independent of CPU speed; messages taken between two clock
+ticks share a log time. The header stamps inside the messages stay the authoritative sample
+times: analysis should use them, not the log time.
+
+Durability. Chunks are closed every ``flush_period`` seconds of wall time (and every
+``chunk_size`` bytes) and handed to the OS, so a SIGKILL loses at most about ``flush_period``
+seconds (:func:`mm_bringup.bag.recover` rebuilds the bag). SIGINT and SIGTERM finalize the bag
+(summary and ``metadata.yaml``).
+
+Topics:
+- subscribes: every contract topic (names: parameters ``topics.<name>``, see below);
+- publishes: ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), one status named ``recorder``
+  every ``diagnostics_period`` seconds of wall time: per-topic message counts (key = topic),
+  per-topic publishers matched by the recorder's subscription (key ``matched_publishers:<topic>``;
+  DDS discovery is asymmetric, so a publisher should wait for this before it counts on being
+  recorded), ``messages_total``, ``messages_flushed`` (on disk), ``log_time_ns``, ``output``.
+
+Parameters (read at start, read-only):
+- ``output`` (string): bag directory, must not exist or be empty; default
+  ``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the working directory, as ``ros2 bag record`` names it.
+- ``topics.<default name with '/' as '.'>`` (string), e.g. ``topics.ground_truth.odom``: the
+  name to record that contract topic under; ``""`` skips it (not allowed for the clock).
+- ``chunk_size`` (int, [B], 1024 .. 64 MiB, default 256 KiB).
+- ``flush_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
+- ``diagnostics_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
+- ``queue_depth`` (int, [messages], 1 .. 100000, default 1000): history depth of each
+  subscription, so that bursts are not dropped while a callback runs.
+- ``compression`` (string: zstd, lz4, none; default zstd): chunk compression.
+- ``use_sim_time`` defaults to true for this node.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from mm_bringup.bag import BagWriter, QosProfile
+from mm_bringup.nodes import message_class
+from mm_description import topics
+from mm_description.errors import ConfigError, MmError
+from mm_description.topics import Durability, Topic
+
+NODE_NAME = "recorder"
+COMPRESSIONS = ("zstd", "lz4", "none")
+
+
+def topic_parameter(topic: Topic) -> str:
+    """Name of the parameter that renames `topic`: ``topics.`` + its default name, '/' → '.'."""
+    return "topics." + topic.name.strip("/").replace("/", ".")
+
+
+def default_output() -> str:
+    """``rosbag2_YYYY_MM_DD-HH_MM_SS`` (local time), the directory name ``ros2 bag record`` uses."""
+    return datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """Validated parameters of the recorder (see the module docstring for units and ranges).
+
+    `topic_names`: for each contract topic, in :data:`mm_description.topics.ALL` order, the name
+    it is recorded under, ``""`` to skip it.
+    """
+
+    output: str
+    topic_names: tuple[tuple[Topic, str], ...]
+    chunk_size: int = 256 * 1024
+    flush_period: float = 1.0
+    diagnostics_period: float = 1.0
+    queue_depth: int = 1000
+    compression: str = "zstd"
+
+    def __post_init__(self) -> None:
+        if not self.output:
+            raise ConfigError("output", self.output, "a non-empty directory path")
+        if not 1024 <= self.chunk_size <= 64 * 1024 * 1024:
+            raise ConfigError("chunk_size", self.chunk_size, "[1024, 67108864] bytes")
+        if not 0.05 <= self.flush_period <= 60.0:
+            raise ConfigError("flush_period", self.flush_period, "[0.05, 60] s")
+        if not 0.05 <= self.diagnostics_period <= 60.0:
+            raise ConfigError("diagnostics_period", self.diagnostics_period, "[0.05, 60] s")
+        if not 1 <= self.queue_depth <= 100_000:
+            raise ConfigError("queue_depth", self.queue_depth, "[1, 100000] messages")
+        if self.compression not in COMPRESSIONS:
+            raise ConfigError("compression", self.compression, " | ".join(COMPRESSIONS))
+        seen: dict[str, str] = {}
+        for topic, name in self.topic_names:
+            parameter = topic_parameter(topic)
+            if not name:
+                if topic is topics.CLOCK:
+                    raise ConfigError(parameter, name, "an absolute topic name (the clock sets log time)")
+                continue
+            if not name.startswith("/") or name.endswith("/") or " " in name:
+                raise ConfigError(parameter, name, "an absolute topic name such as /odom, or '' to skip")
+            if name in seen:
+                raise ConfigError(parameter, name, f"a name not already used by {seen[name]}")
+            seen[name] = parameter
+
+
+class Recorder(Node):
+    """The ``recorder`` node: raw subscriptions → :class:`~mm_bringup.bag.BagWriter`."""
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(NODE_NAME, **kwargs)  # type: ignore[arg-type]
+        self._writer: BagWriter | None = None
+        self.config = self._read_parameters()
+        self._clock_ns = 0
+        self._writer = BagWriter(
+            self.config.output,
+            chunk_size=self.config.chunk_size,
+            flush_period=self.config.flush_period,
+            compression=self.config.compression,  # type: ignore[arg-type]
+        )
+        self._raw_subscriptions: list[tuple[str, Subscription]] = []
+        for topic, name in self.config.topic_names:
+            if not name:
+                continue
+            self._writer.add_topic(name, topic.type, offered_qos_profiles=[QosProfile.from_topic(topic)])
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=max(topic.depth, self.config.queue_depth),
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=(
+                    DurabilityPolicy.TRANSIENT_LOCAL
+                    if topic.durability is Durability.TRANSIENT_LOCAL
+                    else DurabilityPolicy.VOLATILE
+                ),
+            )
+            if topic is topics.CLOCK:
+                callback = self._make_clock_callback(name, topic.type)
+            else:
+                callback = self._make_callback(name, topic.type)
+            self._raw_subscriptions.append(
+                (name, self.create_subscription(message_class(topic.type), name, callback, qos, raw=True))
+            )
+        diagnostics_name = dict((t.name, n) for t, n in self.config.topic_names).get(topics.DIAGNOSTICS.name)
+        self._diagnostics = self.create_publisher(
+            DiagnosticArray,
+            diagnostics_name or topics.DIAGNOSTICS.name,
+            QoSProfile(depth=topics.DIAGNOSTICS.depth, reliability=ReliabilityPolicy.RELIABLE),
+        )
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(self.config.flush_period, self._on_flush_timer, clock=wall)
+        self._diagnostics_timer = self.create_timer(
+            self.config.diagnostics_period, self._on_diagnostics_timer, clock=wall
+        )
+        self.get_logger().info(
+            f"recording {len(self._raw_subscriptions)} topics to {self._writer.path} "
+            f"(log time = latest /clock, flush every {self.config.flush_period} s)"
+        )
+
+    # ------------------------------------------------------------------ parameters
+
+    def _read_parameters(self) -> RecorderConfig:
+        def declare(name: str, default: object, description: str, **ranges: object) -> object:
+            descriptor = ParameterDescriptor(description=description, read_only=True, **ranges)  # type: ignore[arg-type]
+            return self.declare_parameter(name, default, descriptor).value
+
+        output = declare(
+            "output",
+            "",
+            "Bag directory to create (must not exist or be empty); '' = rosbag2_YYYY_MM_DD-HH_MM_SS.",
+        )
+        topic_names = []
+        for topic in topics.ALL:
+            name = declare(
+                topic_parameter(topic),
+                topic.name,
+                f"Name under which the contract topic {topic.name} ({topic.type}) is recorded; '' skips it.",
+            )
+            topic_names.append((topic, str(name)))
+        chunk_size = declare(
+            "chunk_size",
+            256 * 1024,
+            "MCAP chunk size [bytes]: a chunk is closed when its messages reach it.",
+            integer_range=[IntegerRange(from_value=1024, to_value=64 * 1024 * 1024, step=0)],
+        )
+        flush_period = declare(
+            "flush_period",
+            1.0,
+            "Wall-clock period [s] of closing the chunk in progress; bounds what a SIGKILL loses.",
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)],
+        )
+        diagnostics_period = declare(
+            "diagnostics_period",
+            1.0,
+            "Wall-clock period [s] of the per-topic counts published on /diagnostics.",
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)],
+        )
+        queue_depth = declare(
+            "queue_depth",
+            1000,
+            "History depth [messages] of each subscription (keep-last), against bursts.",
+            integer_range=[IntegerRange(from_value=1, to_value=100_000, step=0)],
+        )
+        compression = declare(
+            "compression",
+            "zstd",
+            "MCAP chunk compression: zstd | lz4 | none.",
+            additional_constraints="one of: zstd, lz4, none",
+        )
+        return RecorderConfig(
+            output=str(output) or default_output(),
+            topic_names=tuple(topic_names),
+            chunk_size=int(chunk_size),  # type: ignore[call-overload]
+            flush_period=float(flush_period),  # type: ignore[arg-type]
+            diagnostics_period=float(diagnostics_period),  # type: ignore[arg-type]
+            queue_depth=int(queue_depth),  # type: ignore[call-overload]
+            compression=str(compression),
+        )
+
+    # ------------------------------------------------------------------ callbacks
+
+    def _make_callback(self, name: str, type_name: str):  # noqa: ANN202 - rclpy callback
+        def on_message(raw: bytes) -> None:
+            if self._writer is not None and not self._writer.closed:
+                self._writer.write(name, type_name, raw, self._clock_ns)
+
+        return on_message
+
+    def _make_clock_callback(self, name: str, type_name: str):  # noqa: ANN202 - rclpy callback
+        def on_clock(raw: bytes) -> None:
+            stamp = deserialize_message(raw, ClockMsg).clock
+            self._clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            if self._writer is not None and not self._writer.closed:
+                self._writer.write(name, type_name, raw, self._clock_ns)
+
+        return on_clock
+
+    def _on_flush_timer(self) -> None:
+        if self._writer is not None and not self._writer.closed:
+            self._writer.flush()
+
+    def _on_diagnostics_timer(self) -> None:
+        if self._writer is None or self._writer.closed:
+            return
+        counts = self._writer.counts
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK,
+            name=NODE_NAME,
+            message=f"{self._writer.message_count} messages recorded",
+            hardware_id="",
+            values=[KeyValue(key=topic, value=str(count)) for topic, count in counts.items()]
+            + [
+                KeyValue(key=f"matched_publishers:{name}", value=str(subscription.get_publisher_count()))
+                for name, subscription in self._raw_subscriptions
+            ]
+            + [
+                KeyValue(key="messages_total", value=str(self._writer.message_count)),
+                KeyValue(key="messages_flushed", value=str(self._writer.flushed_message_count)),
+                KeyValue(key="log_time_ns", value=str(self._clock_ns)),
+                KeyValue(key="output", value=str(self._writer.path)),
+            ],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    # ------------------------------------------------------------------ shutdown
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages recorded so far, per topic."""
+        return {} if self._writer is None else self._writer.counts
+
+    def close_bag(self) -> None:
+        """Finalize the bag (idempotent): last chunk, summary, ``metadata.yaml``."""
+        writer, self._writer = self._writer, None
+        if writer is None or writer.closed:
+            return
+        writer.close()
+        text = f"bag finalized: {writer.path}, {writer.message_count} messages {writer.counts}"
+        if self.context.ok():
+            self.get_logger().info(text)
+        else:  # after a signal the context is shut down and /rosout is gone
+            print(f"[{NODE_NAME}] {text}", file=sys.stderr)
+
+    def destroy_node(self) -> None:
+        """Finalize the bag, then destroy the node."""
+        self.close_bag()
+        super().destroy_node()
+
+
+def _mentions_use_sim_time(argv: Sequence[str]) -> bool:
+    """True if the command line sets ``use_sim_time`` itself (then it is left alone)."""
+    return any("use_sim_time" in arg for arg in argv)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``recorder``: record until SIGINT/SIGTERM, then finalize the bag."""
+    argv = list(sys.argv if args is None else args)
+    # rclpy's handlers turn SIGINT and SIGTERM into a context shutdown: spin() returns by
+    # ExternalShutdownException and the bag is finalized below.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.ALL)
+    remove_ros_args(argv)
+    overrides = [] if _mentions_use_sim_time(argv) else [Parameter("use_sim_time", value=True)]
+    node: Recorder | None = None
+    code = 0
+    try:
+        node = Recorder(parameter_overrides=overrides)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        # A signal can shut the context down while the executor builds its wait set; rcl then
+        # reports an invalid context (RCLError) instead of ExternalShutdownException.
+        if rclpy.ok():
+            raise
+    except (MmError, ParameterException) as exc:  # invalid parameter: fail at start, say why
+        print(f"recorder: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
