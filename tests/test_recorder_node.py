@@ -422,3 +422,33 @@ def test_replay_republishes_the_bag_in_order_with_clock(ros: Ros, tmp_path: Path
     # Paced at 1x: 0.4 s of log time take about 0.4 s of wall time.
     elapsed = clocks[-1][1] - clocks[0][1]
     assert 0.8 * 0.4 / rate <= elapsed <= 0.4 / rate + 1.5
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["-p", "chunk_size:=5"], "chunk_size"),
+        (["-p", "topics.clock:=''"], "topics.clock"),
+        (["-p", "topics.odom:=/joint_states"], "topics.odom"),
+        (["-p", "compression:=rar"], "compression"),
+    ],
+    ids=["chunk_size", "no_clock", "duplicate_name", "compression"],
+)
+def test_recorder_refuses_invalid_parameters_at_start(
+    ros: Ros, tmp_path: Path, arguments: list[str], message: str
+) -> None:
+    bag = tmp_path / "never"
+    recorder = ros.start("mm_bringup.nodes.recorder", "--ros-args", "-p", f"output:={bag}", *arguments)
+    assert recorder.wait(timeout=10) == 2
+    assert message in ros._tail()
+    assert not (bag / "metadata.yaml").exists()
+
+
+def test_recorder_does_not_overwrite_an_existing_bag(ros: Ros, tmp_path: Path) -> None:
+    bag = tmp_path / "existing"
+    bag.mkdir()
+    (bag / "keep.txt").write_text("precious")
+    recorder = ros.start("mm_bringup.nodes.recorder", "--ros-args", "-p", f"output:={bag}")
+    assert recorder.wait(timeout=10) == 2
+    assert "not empty" in ros._tail()
+    assert sorted(p.name for p in bag.iterdir()) == ["keep.txt"]

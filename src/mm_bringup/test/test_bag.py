@@ -369,6 +369,7 @@ def test_chunks_close_by_size_and_by_wall_time(store: Typestore, tmp_path: Path)
     writer = BagWriter(path, chunk_size=10**9, flush_period=1.0, clock=lambda: now[0])
     for k in range(10):
         writer.write("/clock", topics.CLOCK.type, data, k)
+    assert (writer.message_count, writer.flushed_message_count) == (10, 0)
     # Nothing flushed yet: a copy of the file made now recovers no message.
     snapshot = tmp_path / "snapshot"
     snapshot.mkdir()
@@ -376,6 +377,7 @@ def test_chunks_close_by_size_and_by_wall_time(store: Typestore, tmp_path: Path)
     assert recover(snapshot).message_count == 0
     now[0] = 1.5  # more than flush_period later: the next write closes the chunk
     writer.write("/clock", topics.CLOCK.type, data, 10)
+    assert writer.flushed_message_count == 11
     shutil.rmtree(snapshot)
     snapshot.mkdir()
     shutil.copy(writer.mcap_path, snapshot / "snapshot_0.mcap")

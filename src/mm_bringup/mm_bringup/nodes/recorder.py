@@ -41,7 +41,7 @@ Parameters (read at start, read-only):
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -58,7 +58,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from mm_bringup.bag import BagWriter, QosProfile
@@ -238,14 +237,14 @@ class Recorder(Node):
 
     # ------------------------------------------------------------------ callbacks
 
-    def _make_callback(self, name: str, type_name: str):  # noqa: ANN202 - rclpy callback
+    def _make_callback(self, name: str, type_name: str) -> Callable[[bytes], None]:
         def on_message(raw: bytes) -> None:
             if self._writer is not None and not self._writer.closed:
                 self._writer.write(name, type_name, raw, self._clock_ns)
 
         return on_message
 
-    def _make_clock_callback(self, name: str, type_name: str):  # noqa: ANN202 - rclpy callback
+    def _make_clock_callback(self, name: str, type_name: str) -> Callable[[bytes], None]:
         def on_clock(raw: bytes) -> None:
             stamp = deserialize_message(raw, ClockMsg).clock
             self._clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
@@ -309,7 +308,10 @@ class Recorder(Node):
 
 
 def _mentions_use_sim_time(argv: Sequence[str]) -> bool:
-    """True if the command line sets ``use_sim_time`` itself (then it is left alone)."""
+    """True if the command line sets ``use_sim_time`` itself (then it is left alone).
+
+    A ``--params-file`` is not looked into: this node's default (true) wins over a file's value.
+    """
     return any("use_sim_time" in arg for arg in argv)
 
 
@@ -319,7 +321,6 @@ def main(args: Sequence[str] | None = None) -> int:
     # rclpy's handlers turn SIGINT and SIGTERM into a context shutdown: spin() returns by
     # ExternalShutdownException and the bag is finalized below.
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.ALL)
-    remove_ros_args(argv)
     overrides = [] if _mentions_use_sim_time(argv) else [Parameter("use_sim_time", value=True)]
     node: Recorder | None = None
     code = 0
