@@ -1,0 +1,260 @@
+"""Messages <-> arrays for the mm_control nodes, with validation (layouts: mm_description.topics docstring).
+
+Every ``*_from_msg`` function returns plain numbers/arrays or raises :class:`MessageError` (a
+ValueError) saying what is wrong: a non-finite value, a wrong length, unknown/missing joint names,
+a wrong frame, a wrong point count. The nodes count and log those and never let them reach the maths.
+Stamps are integer nanoseconds of sim time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, Quaternion, Transform, Twist
+from mm_description.errors import MmError
+from mm_description.topics import PLATFORM_JOINT
+from nav_msgs.msg import Odometry
+from numpy.typing import NDArray
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory, \
+    MultiDOFJointTrajectoryPoint
+
+from mm_control.trajectory import ArmReference, PlatformReference, Reference
+
+Array = NDArray[np.float64]
+
+
+class MessageError(MmError, ValueError):
+    """A received message is malformed or carries a non-finite value."""
+
+
+# ---------------------------------------------------------------------------------------- time
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Integer nanoseconds as a builtin_interfaces/Time."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def ns_to_s(ns: int) -> float:
+    """Nanoseconds as seconds."""
+    return ns * 1e-9
+
+
+# ------------------------------------------------------------------------------------ helpers
+
+
+def _finite(values: Iterable[float], what: str) -> Array:
+    a = np.asarray(list(values), dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise MessageError(f"{what} has a non-finite value: {a.tolist()}")
+    return a
+
+
+def yaw_from_quaternion(q: Quaternion, what: str = "orientation") -> float:
+    """Yaw [rad] of a quaternion (z-up; roll and pitch ignored), checking it is finite and not degenerate."""
+    x, y, z, w = _finite((q.x, q.y, q.z, q.w), what)
+    norm2 = x * x + y * y + z * z + w * w
+    if not 0.25 < norm2 < 4.0:
+        raise MessageError(f"{what} is not a unit quaternion (norm^2 = {norm2:.3g})")
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)) if norm2 > 0 else 0.0
+
+
+def quaternion_from_yaw(yaw: float) -> Quaternion:
+    """The unit quaternion of a rotation by `yaw` [rad] about z."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+# ------------------------------------------------------------------------------------ inputs
+
+
+def odometry_from_msg(msg: Odometry, *, frame_id: str, child_frame_id: str) -> tuple[Array, Array]:
+    """(q_v, V) from /odom: q_v = [x, y, phi] of C in `odom` [m, m, rad], V = [v, w] in `base_link`."""
+    if msg.header.frame_id != frame_id or msg.child_frame_id != child_frame_id:
+        raise MessageError(f"frames {msg.header.frame_id!r} -> {msg.child_frame_id!r}; expected "
+                           f"{frame_id!r} -> {child_frame_id!r}")
+    p = msg.pose.pose.position
+    x, y = _finite((p.x, p.y), "pose position")
+    phi = yaw_from_quaternion(msg.pose.pose.orientation, "pose orientation")
+    V = _finite((msg.twist.twist.linear.x, msg.twist.twist.angular.z), "twist [linear.x, angular.z]")
+    return np.array([x, y, phi]), V
+
+
+def joint_state_from_msg(msg: JointState, *, arm_joints: Sequence[str], wheel_joints: Sequence[str]) -> tuple[Array, Array]:
+    """(q_r, q_r_dot) [rad, rad/s] in `arm_joints` order from /joint_states.
+
+    Every name must be one of `arm_joints` + `wheel_joints`, each once; every arm joint must be present;
+    position and velocity must have one entry per name; every value (effort too, if given) finite.
+    """
+    names = list(msg.name)
+    known = set(arm_joints) | set(wheel_joints)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise MessageError(f"unknown joint names {unknown}")
+    if len(set(names)) != len(names):
+        raise MessageError(f"repeated joint names {names}")
+    missing = [n for n in arm_joints if n not in names]
+    if missing:
+        raise MessageError(f"missing joint names {missing}")
+    if len(msg.position) != len(names) or len(msg.velocity) != len(names):
+        raise MessageError(f"{len(names)} names but {len(msg.position)} positions and {len(msg.velocity)} velocities")
+    if len(msg.effort) not in (0, len(names)):
+        raise MessageError(f"{len(names)} names but {len(msg.effort)} efforts")
+    position = _finite(msg.position, "position")
+    velocity = _finite(msg.velocity, "velocity")
+    _finite(msg.effort, "effort")
+    idx = [names.index(n) for n in arm_joints]
+    return position[idx], velocity[idx]
+
+
+def _single_point(points: Sequence[object], what: str) -> object:
+    if len(points) != 1:
+        raise MessageError(f"{what} has {len(points)} points; expected 1")
+    return points[0]
+
+
+def _multidof_point(msg: MultiDOFJointTrajectory, what: str) -> MultiDOFJointTrajectoryPoint:
+    if list(msg.joint_names) != [PLATFORM_JOINT]:
+        raise MessageError(f"{what} joint_names {list(msg.joint_names)}; expected {[PLATFORM_JOINT]}")
+    point = _single_point(msg.points, what)
+    for field in ("transforms", "velocities", "accelerations"):
+        if len(getattr(point, field)) != 1:
+            raise MessageError(f"{what} point has {len(getattr(point, field))} {field}; expected 1")
+    return point  # type: ignore[return-value]
+
+
+def platform_reference_from_msg(msg: MultiDOFJointTrajectory) -> PlatformReference:
+    """The platform reference (x_r, y_r, phi_r, v_r, w_r, v_r_dot, w_r_dot) from /mm/reference/platform."""
+    point = _multidof_point(msg, "platform reference")
+    tr = point.transforms[0]
+    x, y = _finite((tr.translation.x, tr.translation.y), "platform reference translation")
+    phi = yaw_from_quaternion(tr.rotation, "platform reference rotation")
+    v, w = _finite((point.velocities[0].linear.x, point.velocities[0].angular.z), "platform reference velocity")
+    v_dot, w_dot = _finite((point.accelerations[0].linear.x, point.accelerations[0].angular.z),
+                           "platform reference acceleration")
+    if not v > 0.0:
+        raise MessageError(f"platform reference v_r = {v}; eq. 17 needs v_r > 0")
+    return PlatformReference(x_r=float(x), y_r=float(y), phi_r=phi, v_r=float(v), w_r=float(w), v_r_dot=float(v_dot),
+                             w_r_dot=float(w_dot))
+
+
+def arm_reference_from_msg(msg: JointTrajectory, *, arm_joints: Sequence[str]) -> ArmReference:
+    """q_r_des, q_r_des_dot, q_r_des_ddot in `arm_joints` order from /mm/reference/arm."""
+    names = list(msg.joint_names)
+    if sorted(names) != sorted(arm_joints):
+        raise MessageError(f"arm reference joint_names {names}; expected {list(arm_joints)}")
+    point = _single_point(msg.points, "arm reference")
+    idx = [names.index(n) for n in arm_joints]
+    out = []
+    for field in ("positions", "velocities", "accelerations"):
+        values = getattr(point, field)
+        if len(values) != len(names):
+            raise MessageError(f"arm reference has {len(values)} {field}; expected {len(names)}")
+        out.append(_finite(values, f"arm reference {field}")[idx])
+    return ArmReference(q_r_des=out[0], q_r_des_dot=out[1], q_r_des_ddot=out[2])
+
+
+def desired_velocity_from_msg(msg: MultiDOFJointTrajectory) -> tuple[Array, Array]:
+    """(V_des, V_des_dot) from /mm/platform/desired_velocity [m/s, rad/s] and [m/s^2, rad/s^2]."""
+    point = _multidof_point(msg, "desired velocity")
+    V_des = _finite((point.velocities[0].linear.x, point.velocities[0].angular.z), "V_des")
+    V_des_dot = _finite((point.accelerations[0].linear.x, point.accelerations[0].angular.z), "V_des_dot")
+    return V_des, V_des_dot
+
+
+# ----------------------------------------------------------------------------------- outputs
+
+
+def _header_stamp(msg: object, stamp_ns: int, frame_id: str = "") -> None:
+    msg.header.stamp = ns_to_stamp(stamp_ns)  # type: ignore[attr-defined]
+    msg.header.frame_id = frame_id  # type: ignore[attr-defined]
+
+
+def _twist(linear_x: float, angular_z: float) -> Twist:
+    t = Twist()
+    t.linear.x = float(linear_x)
+    t.angular.z = float(angular_z)
+    return t
+
+
+def platform_reference_to_msg(ref: PlatformReference, stamp_ns: int, *, frame_id: str) -> MultiDOFJointTrajectory:
+    """/mm/reference/platform: transforms[0] = (x_r, y_r, 0, yaw phi_r) in `frame_id`; velocities, accelerations."""
+    msg = MultiDOFJointTrajectory()
+    _header_stamp(msg, stamp_ns, frame_id)
+    msg.joint_names = [PLATFORM_JOINT]
+    tr = Transform()
+    tr.translation.x, tr.translation.y = float(ref.x_r), float(ref.y_r)
+    tr.rotation = quaternion_from_yaw(ref.phi_r)
+    msg.points = [MultiDOFJointTrajectoryPoint(transforms=[tr], velocities=[_twist(ref.v_r, ref.w_r)],
+                                               accelerations=[_twist(ref.v_r_dot, ref.w_r_dot)],
+                                               time_from_start=Duration())]
+    return msg
+
+
+def arm_reference_to_msg(ref: ArmReference, stamp_ns: int, *, arm_joints: Sequence[str]) -> JointTrajectory:
+    """/mm/reference/arm: one point with q_r_des, q_r_des_dot, q_r_des_ddot."""
+    msg = JointTrajectory()
+    _header_stamp(msg, stamp_ns)
+    msg.joint_names = list(arm_joints)
+    msg.points = [JointTrajectoryPoint(positions=[float(v) for v in ref.q_r_des],
+                                       velocities=[float(v) for v in ref.q_r_des_dot],
+                                       accelerations=[float(v) for v in ref.q_r_des_ddot],
+                                       time_from_start=Duration())]
+    return msg
+
+
+def end_effector_to_msg(ref: Reference, stamp_ns: int, *, frame_id: str) -> PointStamped:
+    """/mm/reference/end_effector: p_des in `frame_id` [m]."""
+    msg = PointStamped()
+    _header_stamp(msg, stamp_ns, frame_id)
+    msg.point.x, msg.point.y, msg.point.z = (float(v) for v in ref.p_des)
+    return msg
+
+
+def desired_velocity_to_msg(V_des: Array, V_des_dot: Array, stamp_ns: int, *, frame_id: str) -> MultiDOFJointTrajectory:
+    """/mm/platform/desired_velocity: identity transform, velocities[0] = V_des, accelerations[0] = V_des_dot."""
+    msg = MultiDOFJointTrajectory()
+    _header_stamp(msg, stamp_ns, frame_id)
+    msg.joint_names = [PLATFORM_JOINT]
+    tr = Transform()
+    tr.rotation.w = 1.0
+    msg.points = [MultiDOFJointTrajectoryPoint(transforms=[tr], velocities=[_twist(V_des[0], V_des[1])],
+                                               accelerations=[_twist(V_des_dot[0], V_des_dot[1])],
+                                               time_from_start=Duration())]
+    return msg
+
+
+def effort_to_msg(names: Sequence[str], effort: Array, stamp_ns: int) -> JointState:
+    """A JointState carrying only `effort` [N m] for `names`; raises MessageError if any value is non-finite."""
+    values = _finite(effort, "computed effort")
+    if len(values) != len(names):
+        raise MessageError(f"{len(values)} efforts for {len(names)} joints")
+    msg = JointState()
+    _header_stamp(msg, stamp_ns)
+    msg.name = list(names)
+    msg.effort = [float(v) for v in values]
+    return msg
+
+
+def diagnostics_to_msg(*, name: str, level: bytes, message: str, values: Mapping[str, object],
+                       stamp_ns: int) -> DiagnosticArray:
+    """A DiagnosticArray with one status `name` (`level`: DiagnosticStatus.OK/WARN/ERROR) whose values are the
+    given counters and monitors (floats with 9 significant digits)."""
+    def fmt(v: object) -> str:
+        return f"{v:.9g}" if isinstance(v, float) else str(v)
+
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id="",
+                              values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()])
+    msg = DiagnosticArray()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.status = [status]
+    return msg

@@ -1,0 +1,96 @@
+"""arm_controller: the arm half of the decentralized controller (eq. 22, 28-32).
+
+Per control tick t_k, when /joint_states, /odom, /mm/reference/arm and /mm/platform/desired_velocity
+stamped t_k are all in, it publishes /mm/arm/joint_effort (tau_1..3 [N m]) stamped t_k, and every
+`diagnostics_period` ticks /diagnostics with the counters and V1, V2, V3 [J], D_r = r^T K_dr r [W]
+(eq. 44: V3_dot = -(D_v + D_r), D_v from platform_controller).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mm_description import topics
+from mm_description.dynamics import Model
+from mm_description.params import PAPER
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from mm_control import conversions as conv
+from mm_control.arm import ArmController
+from mm_control.gains import ARM_NODE, ArmGains, node_parameters
+from mm_control.lyapunov import V1, V2, V3
+from mm_control.nodes.common import SyncedNode, qos, run
+from mm_control.nodes.platform_controller import (
+    ARM_REF,
+    JOINTS,
+    K_DESCRIPTION,
+    ODOM,
+    declare_robot_interface,
+    subscribe_state,
+)
+from mm_control.trajectory import ArmReference
+
+DESIRED_VELOCITY = "desired_velocity"
+
+
+class ArmControllerNode(SyncedNode):
+    """The rclpy shell around :class:`mm_control.arm.ArmController`."""
+
+    def __init__(self) -> None:
+        super().__init__(ARM_NODE, [JOINTS, ODOM, ARM_REF, DESIRED_VELOCITY])
+        d = node_parameters(ARM_NODE)
+        self.arm_gains = ArmGains(
+            K=self.declare_double_array("K", d["K"], K_DESCRIPTION),
+            K_dr=self.declare_double_array(
+                "K_dr", d["K_dr"], "eq. 32 gain on r [N m s/rad]: diagonal or 3x3 row-major, symmetric positive "
+                "definite (paper Section 5: [0.5, 0.1, 0.1])"),
+            source="parameter")
+        odom_frame, base_frame, self.arm_joints, wheel_joints, armature = declare_robot_interface(self)
+        self.controller = ArmController(Model(PAPER, armature=armature), arm=self.arm_gains)
+        subscribe_state(self, odom_frame, base_frame, self.arm_joints, wheel_joints)
+        self.subscribe_input(ARM_REF, JointTrajectory, "arm_reference_topic", topics.REFERENCE_ARM,
+                             lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
+        self.subscribe_input(DESIRED_VELOCITY, MultiDOFJointTrajectory, "desired_velocity_topic",
+                             topics.PLATFORM_DESIRED_VELOCITY, conv.desired_velocity_from_msg)
+        self.effort_pub = self.create_publisher(
+            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
+        self.last_lyapunov: dict[str, object] = {}
+        self.get_logger().info(f"ready: K={np.diag(self.arm_gains.K).tolist()}, "
+                               f"K_dr={np.diag(self.arm_gains.K_dr).tolist()}, armature={armature}")
+
+    def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
+        q_v, V = inputs[ODOM]  # type: ignore[misc]
+        q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+        arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
+        V_des, V_des_dot = inputs[DESIRED_VELOCITY]  # type: ignore[misc]
+        try:
+            out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), arm_ref, V_des,
+                                          V_des_dot)
+            effort_msg = conv.effort_to_msg(self.arm_joints, out.tau_r, stamp_ns)
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
+            self.counters["failed_ticks"] += 1
+            self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",
+                                    throttle_duration_sec=2.0)
+            return
+        self.effort_pub.publish(effort_msg)
+        self.counters["ticks"] += 1
+        z, r = out.z, out.errors.r
+        self.last_lyapunov = {
+            "t": conv.ns_to_s(stamp_ns),
+            "V1": V1(out.terms, z), "V2": V2(out.terms, r), "V3": V3(out.terms, z, r),
+            "D_r": float(r @ self.arm_gains.K_dr @ r),
+        }
+        if self.counters["ticks"] % self.diagnostics_period == 0:
+            self.publish_diagnostics(stamp_ns, message="running")
+
+    def diagnostic_values(self) -> dict[str, object]:
+        return super().diagnostic_values() | self.last_lyapunov
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``arm_controller``."""
+    return run(ArmControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,212 @@
+"""What every mm_control node shares: QoS from the contract, parameters with descriptors, rejection
+counters with throttled logs, /diagnostics, and the Jazzy ``main()`` pattern."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from mm_description import topics
+from mm_description.errors import ConfigError
+from mm_description.sync import StampSync
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from mm_control.conversions import MessageError, diagnostics_to_msg, stamp_to_ns
+
+#: Seconds between two log lines about rejected messages of one topic.
+REJECT_LOG_PERIOD_S = 2.0
+#: Wall-clock seconds after which a node that published no diagnostics publishes them anyway.
+IDLE_DIAGNOSTICS_PERIOD_S = 1.0
+
+
+def qos(topic: topics.Topic) -> QoSProfile:
+    """The QoS the contract (mm_description.topics) gives `topic`: reliable, keep-last `depth`."""
+    durability = (DurabilityPolicy.TRANSIENT_LOCAL if topic.durability is topics.Durability.TRANSIENT_LOCAL
+                  else DurabilityPolicy.VOLATILE)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topic.depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=durability)
+
+
+class MmNode(Node):
+    """Base of the mm_control nodes.
+
+    use_sim_time defaults to true (a command-line or params-file value still wins). Parameters are
+    declared read-only with a descriptor (description with unit and range); rejected messages are
+    counted per topic and logged at most every REJECT_LOG_PERIOD_S; ``publish_diagnostics`` sends one
+    DiagnosticStatus named after the node.
+    """
+
+    def __init__(self, node_name: str) -> None:
+        super().__init__(node_name)
+        # rclpy gives constructor overrides precedence over the command line; set the default only
+        # when neither the command line nor a params file chose a value.
+        if "use_sim_time" not in getattr(self, "_parameter_overrides", {}):
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self.rejected: Counter[str] = Counter()
+        self.counters: Counter[str] = Counter()
+        self.diagnostics_period = self.declare_int(
+            "diagnostics_period", 50, "ticks between two /diagnostics messages [ticks], >= 1", lower=1, upper=1_000_000)
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, self.declare_topic("diagnostics_topic", topics.DIAGNOSTICS), qos(topics.DIAGNOSTICS))
+        self.last_stamp_ns = 0
+        self._published_since_idle_check = False
+        # A node that gets no complete tick (no inputs, or only rejected ones) still reports, once per
+        # second of wall time: sim time may not be running.
+        self.create_timer(IDLE_DIAGNOSTICS_PERIOD_S, self._idle_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # -- parameters ----------------------------------------------------------------------------------
+
+    def _declare(self, name: str, value: Any, descriptor: ParameterDescriptor) -> Any:
+        descriptor.name = name
+        descriptor.read_only = True
+        return self.declare_parameter(name, value, descriptor).value
+
+    def declare_topic(self, name: str, topic: topics.Topic) -> str:
+        """A topic-name parameter (default: the contract's name)."""
+        return str(self._declare(name, topic.name, ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING,
+            description=f"name of the {topic.type} topic (default {topic.name}); any valid ROS topic name")))
+
+    def declare_string(self, name: str, default: str, description: str) -> str:
+        return str(self._declare(name, default, ParameterDescriptor(type=ParameterType.PARAMETER_STRING,
+                                                                    description=description)))
+
+    def declare_bool(self, name: str, default: bool, description: str) -> bool:
+        return bool(self._declare(name, default, ParameterDescriptor(type=ParameterType.PARAMETER_BOOL,
+                                                                     description=description)))
+
+    def declare_int(self, name: str, default: int, description: str, *, lower: int, upper: int) -> int:
+        return int(self._declare(name, default, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, description=description,
+            integer_range=[IntegerRange(from_value=lower, to_value=upper, step=1)])))
+
+    def declare_double(self, name: str, default: float, description: str, *, lower: float = 0.0,
+                       upper: float = 1e9) -> float:
+        return float(self._declare(name, float(default), ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE, description=description,
+            floating_point_range=[FloatingPointRange(from_value=lower, to_value=upper, step=0.0)])))
+
+    def declare_double_array(self, name: str, default: Sequence[float], description: str) -> list[float]:
+        return [float(v) for v in self._declare(name, [float(v) for v in default], ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE_ARRAY, description=description))]
+
+    def declare_string_array(self, name: str, default: Sequence[str], description: str) -> list[str]:
+        return [str(v) for v in self._declare(name, list(default), ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, description=description))]
+
+    # -- rejections and diagnostics ----------------------------------------------------------------
+
+    def reject(self, topic: str, reason: str) -> None:
+        """Count a rejected message of `topic` and log it (throttled per topic)."""
+        self.rejected[topic] += 1
+        self.get_logger().warning(f"rejected a message on {topic} ({self.rejected[topic]} so far): {reason}",
+                                  throttle_duration_sec=REJECT_LOG_PERIOD_S)
+
+    def diagnostic_values(self) -> dict[str, object]:
+        """Counters every node reports: rejected (total and per topic) and the node's own counters."""
+        values: dict[str, object] = {"rejected": sum(self.rejected.values())}
+        values.update({f"rejected.{t}": n for t, n in sorted(self.rejected.items())})
+        values.update(sorted(self.counters.items()))
+        return values
+
+    def publish_diagnostics(self, stamp_ns: int, *, message: str, extra: dict[str, object] | None = None,
+                            level: bytes | None = None) -> None:
+        """Publish one status named after the node; WARN when any message was rejected, unless `level` says."""
+        self._published_since_idle_check = True
+        values = self.diagnostic_values()
+        if extra:
+            values.update(extra)
+        if level is None:
+            level = DiagnosticStatus.WARN if values["rejected"] else DiagnosticStatus.OK
+        self.diagnostics_pub.publish(diagnostics_to_msg(name=self.get_name(), level=level, message=message,
+                                                        values=values, stamp_ns=stamp_ns))
+
+
+    def idle_message(self) -> str:
+        """The status message of a diagnostics report sent while no tick completes."""
+        return "waiting for a complete set of inputs"
+
+    def _idle_diagnostics(self) -> None:
+        if not self._published_since_idle_check:
+            self.publish_diagnostics(self.last_stamp_ns, message=self.idle_message())
+        self._published_since_idle_check = False
+
+
+class SyncedNode(MmNode):
+    """A node that computes once per control tick, when every input stamped t_k is in (exact-stamp match).
+
+    Subclasses call :meth:`subscribe_input` per input and implement :meth:`tick`. A message that fails its
+    conversion, or whose stamp is not after the last completed tick, or repeats a stamp, is rejected and
+    counted under its topic; StampSync's discarded incomplete stamps are reported as ``dropped``.
+    """
+
+    def __init__(self, node_name: str, inputs: Sequence[str]) -> None:
+        super().__init__(node_name)
+        self.sync: StampSync[object] = StampSync(inputs)
+        self.topic_of: dict[str, str] = {}
+
+    def subscribe_input(self, name: str, msg_type: type, parameter: str, topic: topics.Topic,
+                        convert: Callable[[Any], object]) -> None:
+        """Subscribe input `name` on the topic named by `parameter` (default `topic`), converted by `convert`."""
+        self.topic_of[name] = self.declare_topic(parameter, topic)
+
+        def callback(msg: Any) -> None:
+            try:
+                value = convert(msg)
+            except MessageError as exc:
+                self.reject(self.topic_of[name], str(exc))
+                return
+            self._put(name, stamp_to_ns(msg.header.stamp), value)
+
+        self.create_subscription(msg_type, self.topic_of[name], callback, qos(topic))
+
+    def _put(self, name: str, stamp_ns: int, value: object) -> None:
+        last = self.sync.last_released
+        if last is not None and stamp_ns <= last:
+            self.reject(self.topic_of[name], f"stamp {stamp_ns} ns is not after the last tick {last} ns")
+            return
+        self.last_stamp_ns = max(self.last_stamp_ns, stamp_ns)
+        before = self.sync.duplicates
+        ready = self.sync.put(name, stamp_ns, value)
+        if self.sync.duplicates != before:
+            self.reject(self.topic_of[name], f"second message for stamp {stamp_ns} ns")
+        if ready is not None:
+            self.tick(stamp_ns, ready)
+
+    def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
+        """Compute and publish the commands of tick `stamp_ns` from the converted `inputs`."""
+        raise NotImplementedError
+
+    def diagnostic_values(self) -> dict[str, object]:
+        return super().diagnostic_values() | {"dropped": self.sync.dropped}
+
+
+def run(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """The Jazzy main(): init; construct; spin in try; KeyboardInterrupt / ExternalShutdownException; destroy_node;
+    try_shutdown. An invalid parameter (ConfigError from a gains dataclass or a trajectory file, or rclpy's
+    range/type check) is reported with its name, value and allowed range; the process exits with status 2."""
+    rclpy.init(args=args)
+    node: Node | None = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (ConfigError, ParameterException) as exc:
+        message = f"invalid parameter: {exc}"
+        (node.get_logger() if node is not None else rclpy.logging.get_logger("mm_control")).fatal(message)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,97 @@
+"""computed_torque_controller: the Section 5 baseline, replacing both decentralized controllers.
+
+Per control tick t_k, when /odom, /joint_states, /mm/reference/platform and /mm/reference/arm stamped
+t_k are all in, it publishes /mm/platform/wheel_effort and /mm/arm/joint_effort [N m] stamped t_k, and
+every `diagnostics_period` ticks /diagnostics with the counters and the tracking errors e = q_ref - q
+(e_x, e_y [m], e_phi, e_q1..e_q3 [rad]). The paper's Lyapunov functions belong to the decentralized law;
+this node has no z or r and reports none.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mm_description import topics
+from mm_description.dynamics import Model
+from mm_description.params import PAPER
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from mm_control import conversions as conv
+from mm_control.computed_torque import ComputedTorqueController
+from mm_control.gains import COMPUTED_TORQUE_NODE, ComputedTorqueGains, node_parameters
+from mm_control.nodes.common import SyncedNode, qos, run
+from mm_control.nodes.platform_controller import (
+    ARM_REF,
+    JOINTS,
+    ODOM,
+    PLATFORM_REF,
+    declare_robot_interface,
+    subscribe_state,
+)
+from mm_control.trajectory import ArmReference, PlatformReference
+
+ERROR_NAMES = ("e_x", "e_y", "e_phi", "e_q1", "e_q2", "e_q3")
+
+
+class ComputedTorqueControllerNode(SyncedNode):
+    """The rclpy shell around :class:`mm_control.computed_torque.ComputedTorqueController`."""
+
+    def __init__(self) -> None:
+        super().__init__(COMPUTED_TORQUE_NODE, [ODOM, JOINTS, PLATFORM_REF, ARM_REF])
+        d = node_parameters(COMPUTED_TORQUE_NODE)
+        self.gains = ComputedTorqueGains(
+            Kp=self.declare_double_array(
+                "Kp", d["Kp"], "proportional gain on e = q_ref - q, q = [x, y, phi, q1, q2, q3] [1/s^2]: diagonal or "
+                "6x6 row-major, symmetric positive definite (paper Section 5: [15, 15, 3, 50, 105, 85])"),
+            Kd=self.declare_double_array(
+                "Kd", d["Kd"], "derivative gain on e_dot [1/s]: diagonal or 6x6 row-major, symmetric positive "
+                "definite (paper Section 5: [0.01, 0.01, 0.03, 15, 0.06, 0.105])"),
+            source="parameter")
+        odom_frame, base_frame, self.arm_joints, self.wheel_joints, armature = declare_robot_interface(self)
+        self.controller = ComputedTorqueController(Model(PAPER, armature=armature), gains=self.gains)
+        subscribe_state(self, odom_frame, base_frame, self.arm_joints, self.wheel_joints)
+        self.subscribe_input(PLATFORM_REF, MultiDOFJointTrajectory, "platform_reference_topic",
+                             topics.REFERENCE_PLATFORM, conv.platform_reference_from_msg)
+        self.subscribe_input(ARM_REF, JointTrajectory, "arm_reference_topic", topics.REFERENCE_ARM,
+                             lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
+        self.wheel_pub = self.create_publisher(
+            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
+        self.arm_pub = self.create_publisher(
+            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
+        self.last_errors: dict[str, object] = {}
+        zeta = ", ".join(f"{z:.3g}" for z in self.gains.damping_ratios)
+        self.get_logger().info(f"ready: damping ratios Kd / (2 sqrt(Kp)) = [{zeta}], armature={armature}")
+
+    def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
+        q_v, V = inputs[ODOM]  # type: ignore[misc]
+        q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+        platform_ref: PlatformReference = inputs[PLATFORM_REF]  # type: ignore[assignment]
+        arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
+        try:
+            out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), platform_ref,
+                                          arm_ref)
+            wheel_msg = conv.effort_to_msg(self.wheel_joints, out.tau_v, stamp_ns)
+            arm_msg = conv.effort_to_msg(self.arm_joints, out.tau_r, stamp_ns)
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
+            self.counters["failed_ticks"] += 1
+            self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",
+                                    throttle_duration_sec=2.0)
+            return
+        self.wheel_pub.publish(wheel_msg)
+        self.arm_pub.publish(arm_msg)
+        self.counters["ticks"] += 1
+        self.last_errors = {"t": conv.ns_to_s(stamp_ns)} | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)}
+        if self.counters["ticks"] % self.diagnostics_period == 0:
+            self.publish_diagnostics(stamp_ns, message="running")
+
+    def diagnostic_values(self) -> dict[str, object]:
+        return super().diagnostic_values() | self.last_errors
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``computed_torque_controller``."""
+    return run(ComputedTorqueControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

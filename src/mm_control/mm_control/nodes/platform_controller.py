@@ -1,0 +1,126 @@
+"""platform_controller: the platform half of the decentralized controller (eq. 15-17, 20-25).
+
+Per control tick t_k, when /odom, /joint_states, /mm/reference/platform and /mm/reference/arm stamped
+t_k are all in (exact-stamp match), it publishes /mm/platform/desired_velocity (V_des, V_des_dot) and
+/mm/platform/wheel_effort (tau_R, tau_L [N m]), both stamped t_k, and every `diagnostics_period` ticks
+/diagnostics with the counters and V1, V2, V3 [J], W [m^2], D_v = z^T K_dv z [W].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mm_description import topics
+from mm_description.dynamics import Model
+from mm_description.params import PAPER
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from mm_control import conversions as conv
+from mm_control.gains import PLATFORM_NODE, ArmGains, KinematicGains, PlatformGains, node_parameters
+from mm_control.lyapunov import V1, V2, V3, W
+from mm_control.nodes.common import SyncedNode, qos, run
+from mm_control.platform import PlatformController
+from mm_control.trajectory import ArmReference, PlatformReference
+
+ODOM, JOINTS, PLATFORM_REF, ARM_REF = "odom", "joint_states", "platform_reference", "arm_reference"
+
+K_DESCRIPTION = ("eq. 22 sliding-surface gain r = e_dot + K e [1/s]: diagonal or 3x3 row-major, symmetric positive "
+                 "definite (paper Section 5: [17.5, 25.0, 15.2])")
+
+
+def declare_robot_interface(node: SyncedNode) -> tuple[str, str, list[str], list[str], bool]:
+    """odom_frame, base_frame, arm_joints, wheel_joints and armature parameters shared by the controllers."""
+    odom_frame = node.declare_string("odom_frame", topics.ODOM_FRAME, "frame_id expected on /odom (REP-105)")
+    base_frame = node.declare_string("base_frame", topics.BASE_FRAME, "child_frame_id expected on /odom")
+    arm = node.declare_string_array("arm_joints", topics.ARM_JOINTS, "arm joint names q1, q2, q3, in this order")
+    wheels = node.declare_string_array("wheel_joints", topics.WHEEL_JOINTS, "wheel joint names right, left")
+    armature = node.declare_bool("armature", True, "the controller's model includes the actuators' reflected "
+                                 "inertia (servo 4e-3 kg m^2, wheel motor 4.75e-4 kg m^2)")
+    return odom_frame, base_frame, arm, wheels, armature
+
+
+def subscribe_state(node: SyncedNode, odom_frame: str, base_frame: str, arm: list[str], wheels: list[str]) -> None:
+    """The /odom and /joint_states inputs of a controller (names ODOM, JOINTS)."""
+    node.subscribe_input(ODOM, Odometry, "odom_topic", topics.ODOM,
+                         lambda m: conv.odometry_from_msg(m, frame_id=odom_frame, child_frame_id=base_frame))
+    node.subscribe_input(JOINTS, JointState, "joint_states_topic", topics.JOINT_STATES,
+                         lambda m: conv.joint_state_from_msg(m, arm_joints=arm, wheel_joints=wheels))
+
+
+class PlatformControllerNode(SyncedNode):
+    """The rclpy shell around :class:`mm_control.platform.PlatformController`."""
+
+    def __init__(self) -> None:
+        super().__init__(PLATFORM_NODE, [ODOM, JOINTS, PLATFORM_REF, ARM_REF])
+        d = node_parameters(PLATFORM_NODE)
+        src = "parameter"
+        self.kinematic = KinematicGains(
+            kx=self.declare_double("kx", d["kx"], "eq. 17 gain on x~ [1/s], > 0 (paper Section 5: 1.5)"),
+            k1=self.declare_double("k1", d["k1"], "eq. 17 gain on y~ [1/m^2], > 0 (paper Section 5: 6.5)"),
+            k2=self.declare_double("k2", d["k2"], "eq. 17 gain on sin(phi~) [1/m], > 0 (paper Section 5: 1.2)"),
+            source=src)
+        self.platform_gains = PlatformGains(K_dv=self.declare_double_array(
+            "K_dv", d["K_dv"], "eq. 25 gain on z = V - V_des: diagonal [N s/m, N m s/rad] or 2x2 row-major, "
+            "symmetric positive definite (paper Section 5: [3.9, 0.09])"), source=src)
+        # eq. 25 needs K but not K_dr; the identity stands in for K_dr and is never used here.
+        self.arm_gains = ArmGains(K=self.declare_double_array("K", d["K"], K_DESCRIPTION), K_dr=np.eye(3), source=src)
+        odom_frame, self.base_frame, self.arm_joints, self.wheel_joints, armature = declare_robot_interface(self)
+        self.controller = PlatformController(Model(PAPER, armature=armature), kinematic=self.kinematic,
+                                             platform=self.platform_gains, arm=self.arm_gains)
+        subscribe_state(self, odom_frame, self.base_frame, self.arm_joints, self.wheel_joints)
+        self.subscribe_input(PLATFORM_REF, MultiDOFJointTrajectory, "platform_reference_topic",
+                             topics.REFERENCE_PLATFORM, conv.platform_reference_from_msg)
+        self.subscribe_input(ARM_REF, JointTrajectory, "arm_reference_topic", topics.REFERENCE_ARM,
+                             lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
+        self.velocity_pub = self.create_publisher(
+            MultiDOFJointTrajectory, self.declare_topic("desired_velocity_topic", topics.PLATFORM_DESIRED_VELOCITY),
+            qos(topics.PLATFORM_DESIRED_VELOCITY))
+        self.effort_pub = self.create_publisher(
+            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
+        self.last_lyapunov: dict[str, object] = {}
+        self.get_logger().info(f"ready: kx={self.kinematic.kx}, k1={self.kinematic.k1}, k2={self.kinematic.k2}, "
+                               f"K_dv={self.platform_gains.K_dv.tolist()}, armature={armature}")
+
+    def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
+        q_v, V = inputs[ODOM]  # type: ignore[misc]
+        q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+        platform_ref: PlatformReference = inputs[PLATFORM_REF]  # type: ignore[assignment]
+        arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
+        try:
+            out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), platform_ref,
+                                          arm_ref)
+            if not (np.all(np.isfinite(out.command.V_des)) and np.all(np.isfinite(out.command.V_des_dot))):
+                raise conv.MessageError(f"V_des = {out.command.V_des}, V_des_dot = {out.command.V_des_dot}")
+            velocity_msg = conv.desired_velocity_to_msg(out.command.V_des, out.command.V_des_dot, stamp_ns,
+                                                        frame_id=self.base_frame)
+            effort_msg = conv.effort_to_msg(self.wheel_joints, out.tau_v, stamp_ns)
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
+            self.counters["failed_ticks"] += 1
+            self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",
+                                    throttle_duration_sec=2.0)
+            return
+        self.velocity_pub.publish(velocity_msg)
+        self.effort_pub.publish(effort_msg)
+        self.counters["ticks"] += 1
+        z, r = out.torque.z, out.arm_errors.r
+        self.last_lyapunov = {
+            "t": conv.ns_to_s(stamp_ns),
+            "V1": V1(out.terms, z), "V2": V2(out.terms, r), "V3": V3(out.terms, z, r),
+            "W": W(out.command.errors, self.kinematic.k1),
+            "D_v": float(z @ self.platform_gains.K_dv @ z),
+        }
+        if self.counters["ticks"] % self.diagnostics_period == 0:
+            self.publish_diagnostics(stamp_ns, message="running")
+
+    def diagnostic_values(self) -> dict[str, object]:
+        return super().diagnostic_values() | self.last_lyapunov
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``platform_controller``."""
+    return run(PlatformControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,103 @@
+"""trajectory_generator: the Reference bloc (Fig. 2) as a pure function of sim time.
+
+On each /clock message t_k (lockstep: the bridge publishes /clock, then the state), it publishes
+/mm/reference/platform, /mm/reference/arm and /mm/reference/end_effector stamped t_k, for the
+trajectory time t = t_k - start_time in [0, duration]. Past the end it publishes nothing and says so
+on /diagnostics (message "finished ..."); a /clock that does not advance is rejected and counted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from mm_description import topics
+from mm_description.errors import UnreachableError
+from mm_description.params import PAPER
+from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from geometry_msgs.msg import PointStamped
+
+from mm_control import conversions as conv
+from mm_control.nodes.common import MmNode, qos, run
+from mm_control.trajectory import load_trajectory
+
+NODE = "trajectory_generator"
+
+
+class TrajectoryGeneratorNode(MmNode):
+    """Publishes the references of a validated trajectory file at each /clock tick."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE)
+        name = self.declare_string("trajectory", "paper", "a shipped family (paper, line, circle, lemniscate) or "
+                                   "the path of a YAML/CSV trajectory file")
+        self.start_time = self.declare_double("start_time", 0.0, "sim time at which the trajectory starts [s], >= 0")
+        self.odom_frame = self.declare_string("odom_frame", topics.ODOM_FRAME, "frame of the references (REP-105)")
+        self.arm_joints = self.declare_string_array("arm_joints", topics.ARM_JOINTS, "arm joint names q1, q2, q3")
+        self.trajectory = load_trajectory(name, params=PAPER)  # ConfigError: reported by run(), exit 2
+        self.clock_topic = self.declare_topic("clock_topic", topics.CLOCK)
+        self.platform_pub = self.create_publisher(
+            MultiDOFJointTrajectory, self.declare_topic("platform_reference_topic", topics.REFERENCE_PLATFORM),
+            qos(topics.REFERENCE_PLATFORM))
+        self.arm_pub = self.create_publisher(
+            JointTrajectory, self.declare_topic("arm_reference_topic", topics.REFERENCE_ARM), qos(topics.REFERENCE_ARM))
+        self.ee_pub = self.create_publisher(
+            PointStamped, self.declare_topic("end_effector_topic", topics.REFERENCE_END_EFFECTOR),
+            qos(topics.REFERENCE_END_EFFECTOR))
+        self.create_subscription(Clock, self.clock_topic, self.on_clock, qos(topics.CLOCK))
+        self.last_clock_ns: int | None = None
+        self.finished = False
+        self.get_logger().info(f"ready: trajectory {self.trajectory.name!r} from {self.trajectory.source}, "
+                               f"{self.trajectory.duration:g} s, starting at sim time {self.start_time:g} s")
+
+    def status_message(self) -> str:
+        if self.finished:
+            return (f"finished: trajectory {self.trajectory.name!r} ended at t = {self.trajectory.duration:g} s; "
+                    "not publishing")
+        return f"publishing trajectory {self.trajectory.name!r}"
+
+    def idle_message(self) -> str:
+        return self.status_message() if self.finished else "waiting for /clock"
+
+    def on_clock(self, msg: Clock) -> None:
+        stamp_ns = conv.stamp_to_ns(msg.clock)
+        if self.last_clock_ns is not None and stamp_ns <= self.last_clock_ns:
+            self.reject(self.clock_topic, f"clock {stamp_ns} ns does not advance past {self.last_clock_ns} ns")
+            return
+        self.last_clock_ns = stamp_ns
+        self.last_stamp_ns = stamp_ns
+        t = conv.ns_to_s(stamp_ns) - self.start_time
+        if t < -1e-12:
+            self.counters["before_start"] += 1
+            return
+        if t > self.trajectory.duration + 1e-9:
+            if not self.finished:
+                self.finished = True
+                self.get_logger().info(self.status_message())
+                self.publish_diagnostics(stamp_ns, message=self.status_message())
+            self.counters["after_end"] += 1
+            return
+        try:
+            ref = self.trajectory.reference(max(0.0, min(t, self.trajectory.duration)))
+            platform_msg = conv.platform_reference_to_msg(ref.platform, stamp_ns, frame_id=self.odom_frame)
+            arm_msg = conv.arm_reference_to_msg(ref.arm, stamp_ns, arm_joints=self.arm_joints)
+            ee_msg = conv.end_effector_to_msg(ref, stamp_ns, frame_id=self.odom_frame)
+        except (UnreachableError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            self.counters["failed_ticks"] += 1
+            self.get_logger().error(f"no reference at t = {t:.4f} s: {exc}", throttle_duration_sec=2.0)
+            return
+        self.platform_pub.publish(platform_msg)
+        self.arm_pub.publish(arm_msg)
+        self.ee_pub.publish(ee_msg)
+        self.counters["ticks"] += 1
+        if self.counters["ticks"] % self.diagnostics_period == 0:
+            self.publish_diagnostics(stamp_ns, message=self.status_message(),
+                                     extra={"t": t, "duration": self.trajectory.duration})
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``trajectory_generator``."""
+    return run(TrajectoryGeneratorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,356 @@
+"""Topic-level tests of the mm_control nodes: the four console scripts run as subprocesses on their own ROS
+domain; this process feeds them messages and checks that they publish what the library computes for the
+same inputs, and that NaN or malformed input is rejected, counted on /diagnostics, and survived."""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import subprocess
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from mm_description import topics
+from mm_description.dynamics import Model
+from mm_description.params import PAPER
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from mm_control import conversions as conv
+from mm_control.arm import ArmController
+from mm_control.computed_torque import ComputedTorqueController
+from mm_control.gains import load_gains
+from mm_control.platform import PlatformController
+from mm_control.trajectory import load_trajectory
+
+BIN = Path(__file__).resolve().parents[1] / ".venv" / "bin"
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+TIMEOUT_S = 20.0  # upper bound to wait for a message; a failure, never a timing assertion
+GAINS = load_gains()
+TRAJ = load_trajectory("paper")
+SEC = 1_000_000_000
+
+# Each node's outputs are remapped so that the nodes do not feed each other: this process plays every peer.
+NODES: dict[str, list[str]] = {
+    "platform_controller": [],
+    "arm_controller": ["desired_velocity_topic:=/test/desired_velocity"],
+    "computed_torque_controller": ["wheel_effort_topic:=/ct/wheel_effort", "joint_effort_topic:=/ct/joint_effort"],
+    "trajectory_generator": ["platform_reference_topic:=/gen/platform", "arm_reference_topic:=/gen/arm",
+                             "end_effector_topic:=/gen/end_effector"],
+}
+
+
+def _executable(name: str) -> str:
+    path = BIN / name
+    return str(path) if path.exists() else name
+
+
+class Harness:
+    """The peers of the nodes under test, on one domain; collects their outputs by stamp."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node("control_nodes_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, dict[int, object]] = defaultdict(dict)
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.diagnostic_messages: dict[str, str] = {}
+        for topic, kind in (("/mm/platform/wheel_effort", JointState), ("/mm/platform/desired_velocity",
+                                                                        MultiDOFJointTrajectory),
+                            ("/mm/arm/joint_effort", JointState), ("/ct/wheel_effort", JointState),
+                            ("/ct/joint_effort", JointState), ("/gen/platform", MultiDOFJointTrajectory),
+                            ("/gen/arm", JointTrajectory)):
+            self.node.create_subscription(kind, topic, self._collector(topic), QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, QOS)
+        self.pub = {
+            "/odom": self.node.create_publisher(Odometry, "/odom", QOS),
+            "/joint_states": self.node.create_publisher(JointState, "/joint_states", QOS),
+            "/mm/reference/platform": self.node.create_publisher(MultiDOFJointTrajectory, "/mm/reference/platform",
+                                                                 QOS),
+            "/mm/reference/arm": self.node.create_publisher(JointTrajectory, "/mm/reference/arm", QOS),
+            "/test/desired_velocity": self.node.create_publisher(MultiDOFJointTrajectory, "/test/desired_velocity",
+                                                                 QOS),
+            "/clock": self.node.create_publisher(Clock, "/clock", QOS),
+        }
+
+    def _collector(self, topic: str) -> Callable[[object], None]:
+        def on_message(msg: object) -> None:
+            self.received[topic][conv.stamp_to_ns(msg.header.stamp)] = msg  # type: ignore[attr-defined]
+        return on_message
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            self.diagnostic_messages[status.name] = status.message
+
+    def spin_until(self, predicate: Callable[[], bool], what: str) -> None:
+        deadline = time.monotonic() + TIMEOUT_S
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def wait_matched(self, publishers: list[str], subscriptions: list[str]) -> None:
+        self.spin_until(lambda: all(self.pub[t].get_subscription_count() >= 1 for t in publishers)
+                        and all(self.node.count_publishers(t) >= 1 for t in subscriptions),
+                        f"discovery of {publishers} and {subscriptions}")
+
+    def counter(self, node: str, key: str) -> int:
+        return int(self.diagnostics.get(node, {}).get(key, "0"))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture(scope="module")
+def harness() -> Iterator[Harness]:
+    domain = random.Random(os.getpid() ^ time.time_ns()).randrange(150, 231)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    procs = {}
+    for name, remaps in NODES.items():
+        args = [_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
+        for r in remaps:
+            args += ["-p", r]
+        procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    h = Harness(domain)
+    try:
+        yield h
+    finally:
+        h.close()
+        outputs = {}
+        for name, proc in procs.items():
+            proc.send_signal(2)  # SIGINT: the node's own clean shutdown
+            try:
+                outputs[name] = proc.communicate(timeout=10)[0]
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                outputs[name] = proc.communicate()[0]
+        for name, proc in procs.items():
+            assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"
+            assert "Traceback" not in outputs[name], outputs[name]
+
+
+# -------------------------------------------------------------------------------- messages
+
+
+def _state(t: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A robot state near the paper reference at `t`: q (6,), nu (5,)."""
+    rng = np.random.default_rng(seed)
+    ref = TRAJ.reference(t)
+    q = np.concatenate([ref.platform.q_v_r, ref.arm.q_r_des]) + rng.normal(0.0, 0.03, 6)
+    nu = np.concatenate([ref.platform.V_ref, ref.arm.q_r_des_dot]) + rng.normal(0.0, 0.05, 5)
+    return q, nu
+
+
+def _odom(q: np.ndarray, nu: np.ndarray, stamp_ns: int) -> Odometry:
+    msg = Odometry()
+    msg.header.stamp = conv.ns_to_stamp(stamp_ns)
+    msg.header.frame_id, msg.child_frame_id = topics.ODOM_FRAME, topics.BASE_FRAME
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(q[0]), float(q[1])
+    msg.pose.pose.orientation = conv.quaternion_from_yaw(float(q[2]))
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(nu[0]), float(nu[1])
+    return msg
+
+
+def _joints(q: np.ndarray, nu: np.ndarray, stamp_ns: int) -> JointState:
+    msg = JointState()
+    msg.header.stamp = conv.ns_to_stamp(stamp_ns)
+    msg.name = [*topics.WHEEL_JOINTS, *topics.ARM_JOINTS]
+    msg.position = [0.3, -0.2, *(float(v) for v in q[3:])]
+    msg.velocity = [1.5, 1.4, *(float(v) for v in nu[2:])]
+    msg.effort = [0.0] * 5
+    return msg
+
+
+def _references(t: float, stamp_ns: int) -> tuple[MultiDOFJointTrajectory, JointTrajectory]:
+    ref = TRAJ.reference(t)
+    return (conv.platform_reference_to_msg(ref.platform, stamp_ns, frame_id=topics.ODOM_FRAME),
+            conv.arm_reference_to_msg(ref.arm, stamp_ns, arm_joints=topics.ARM_JOINTS))
+
+
+def _efforts(msg: JointState) -> np.ndarray:
+    return np.array(msg.effort)
+
+
+# ------------------------------------------------------------------------------------ tests
+
+
+def test_platform_controller_publishes_the_library_torque_and_survives_nan(harness: Harness) -> None:
+    h = harness
+    h.wait_matched(["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
+                   ["/mm/platform/wheel_effort", "/mm/platform/desired_velocity"])
+    lib = PlatformController(Model(PAPER), kinematic=GAINS.kinematic, platform=GAINS.platform, arm=GAINS.arm)
+    for k, t in enumerate((5.0, 5.002)):
+        stamp = int(round(t * SEC))
+        q, nu = _state(t, k)
+        odom, joints = _odom(q, nu, stamp), _joints(q, nu, stamp)
+        pref, aref = _references(t, stamp)
+        for topic, msg in (("/odom", odom), ("/joint_states", joints), ("/mm/reference/platform", pref),
+                           ("/mm/reference/arm", aref)):
+            h.pub[topic].publish(msg)
+        h.spin_until(lambda: stamp in h.received["/mm/platform/wheel_effort"]
+                     and stamp in h.received["/mm/platform/desired_velocity"], f"wheel effort at {t} s")
+        # the library on the very same (converted) inputs
+        q_v, V = conv.odometry_from_msg(odom, frame_id="odom", child_frame_id="base_link")
+        q_r, q_r_dot = conv.joint_state_from_msg(joints, arm_joints=topics.ARM_JOINTS,
+                                                 wheel_joints=topics.WHEEL_JOINTS)
+        out = lib.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]),
+                          conv.platform_reference_from_msg(pref),
+                          conv.arm_reference_from_msg(aref, arm_joints=topics.ARM_JOINTS))
+        np.testing.assert_allclose(_efforts(h.received["/mm/platform/wheel_effort"][stamp]), out.tau_v, rtol=1e-12,
+                                   atol=1e-14)
+        V_des, V_des_dot = conv.desired_velocity_from_msg(h.received["/mm/platform/desired_velocity"][stamp])
+        np.testing.assert_allclose(V_des, out.command.V_des, rtol=1e-12)
+        np.testing.assert_allclose(V_des_dot, out.command.V_des_dot, rtol=1e-12)
+    assert list(h.received["/mm/platform/wheel_effort"][stamp].name) == list(topics.WHEEL_JOINTS)
+
+    # NaN in /odom, an unknown joint name, a wrong-length reference: rejected and counted, no command
+    stamp = int(round(5.004 * SEC))
+    q, nu = _state(5.004, 7)
+    bad_odom = _odom(q, nu, stamp)
+    bad_odom.twist.twist.angular.z = math.nan
+    bad_joints = _joints(q, nu, stamp)
+    bad_joints.name = [*topics.WHEEL_JOINTS, "arm_joint_1", "arm_joint_2", "gripper"]
+    pref, aref = _references(5.004, stamp)
+    aref.points[0].accelerations = [0.0, 0.0]
+    for topic, msg in (("/odom", bad_odom), ("/joint_states", bad_joints), ("/mm/reference/platform", pref),
+                       ("/mm/reference/arm", aref)):
+        h.pub[topic].publish(msg)
+    h.spin_until(lambda: h.counter("platform_controller", "rejected./odom") >= 1
+                 and h.counter("platform_controller", "rejected./joint_states") >= 1
+                 and h.counter("platform_controller", "rejected./mm/reference/arm") >= 1,
+                 "rejections on /diagnostics")
+    # still alive: the next tick is computed
+    stamp2 = int(round(5.006 * SEC))
+    q, nu = _state(5.006, 8)
+    pref, aref = _references(5.006, stamp2)
+    for topic, msg in (("/odom", _odom(q, nu, stamp2)), ("/joint_states", _joints(q, nu, stamp2)),
+                       ("/mm/reference/platform", pref), ("/mm/reference/arm", aref)):
+        h.pub[topic].publish(msg)
+    h.spin_until(lambda: stamp2 in h.received["/mm/platform/wheel_effort"], "wheel effort after the NaN")
+    assert stamp not in h.received["/mm/platform/wheel_effort"]
+    assert all(np.all(np.isfinite(_efforts(m))) for m in h.received["/mm/platform/wheel_effort"].values())
+    diag = h.diagnostics["platform_controller"]
+    assert {"V1", "V2", "V3", "W", "D_v", "ticks"} <= set(diag)
+    assert float(diag["V3"]) > 0.0
+
+
+def test_arm_controller_publishes_the_library_torque_and_survives_nan(harness: Harness) -> None:
+    h = harness
+    h.wait_matched(["/odom", "/joint_states", "/mm/reference/arm", "/test/desired_velocity"],
+                   ["/mm/arm/joint_effort"])
+    lib = ArmController(Model(PAPER), arm=GAINS.arm)
+    t = 12.0
+    stamp = int(round(t * SEC))
+    q, nu = _state(t, 3)
+    odom, joints = _odom(q, nu, stamp), _joints(q, nu, stamp)
+    _, aref = _references(t, stamp)
+    V_des, V_des_dot = np.array([0.08, 0.02]), np.array([0.01, -0.03])
+    vel = conv.desired_velocity_to_msg(V_des, V_des_dot, stamp, frame_id="base_link")
+    for topic, msg in (("/joint_states", joints), ("/odom", odom), ("/mm/reference/arm", aref),
+                       ("/test/desired_velocity", vel)):
+        h.pub[topic].publish(msg)
+    h.spin_until(lambda: stamp in h.received["/mm/arm/joint_effort"], "arm effort")
+    q_v, V = conv.odometry_from_msg(odom, frame_id="odom", child_frame_id="base_link")
+    out = lib.compute(np.concatenate([q_v, q[3:]]), np.concatenate([V, nu[2:]]),
+                      conv.arm_reference_from_msg(aref, arm_joints=topics.ARM_JOINTS), V_des, V_des_dot)
+    np.testing.assert_allclose(_efforts(h.received["/mm/arm/joint_effort"][stamp]), out.tau_r, rtol=1e-12,
+                               atol=1e-14)
+
+    stamp_nan = int(round(12.002 * SEC))
+    bad = conv.desired_velocity_to_msg(np.array([math.nan, 0.0]), V_des_dot, stamp_nan, frame_id="base_link")
+    _, aref = _references(12.002, stamp_nan)
+    for topic, msg in (("/joint_states", _joints(q, nu, stamp_nan)), ("/odom", _odom(q, nu, stamp_nan)),
+                       ("/mm/reference/arm", aref), ("/test/desired_velocity", bad)):
+        h.pub[topic].publish(msg)
+    h.spin_until(lambda: h.counter("arm_controller", "rejected./test/desired_velocity") >= 1, "NaN rejection")
+    stale = _joints(q, nu, stamp)  # a stamp from the past
+    h.pub["/joint_states"].publish(stale)
+    h.spin_until(lambda: h.counter("arm_controller", "rejected./joint_states") >= 1, "stale-stamp rejection")
+    stamp2 = int(round(12.004 * SEC))
+    _, aref = _references(12.004, stamp2)
+    vel = conv.desired_velocity_to_msg(V_des, V_des_dot, stamp2, frame_id="base_link")
+    for topic, msg in (("/joint_states", _joints(q, nu, stamp2)), ("/odom", _odom(q, nu, stamp2)),
+                       ("/mm/reference/arm", aref), ("/test/desired_velocity", vel)):
+        h.pub[topic].publish(msg)
+    h.spin_until(lambda: stamp2 in h.received["/mm/arm/joint_effort"], "arm effort after the NaN")
+    assert stamp_nan not in h.received["/mm/arm/joint_effort"]
+    assert {"V1", "V2", "V3", "D_r"} <= set(h.diagnostics["arm_controller"])
+
+
+def test_computed_torque_controller_publishes_both_library_torques(harness: Harness) -> None:
+    h = harness
+    h.wait_matched(["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
+                   ["/ct/wheel_effort", "/ct/joint_effort"])
+    lib = ComputedTorqueController(Model(PAPER), gains=GAINS.computed_torque)
+    t = 20.0
+    stamp = int(round(t * SEC))
+    q, nu = _state(t, 5)
+    odom, joints = _odom(q, nu, stamp), _joints(q, nu, stamp)
+    pref, aref = _references(t, stamp)
+    for topic, msg in (("/odom", odom), ("/joint_states", joints), ("/mm/reference/platform", pref),
+                       ("/mm/reference/arm", aref)):
+        h.pub[topic].publish(msg)
+    h.spin_until(lambda: stamp in h.received["/ct/wheel_effort"] and stamp in h.received["/ct/joint_effort"],
+                 "computed-torque efforts")
+    q_v, V = conv.odometry_from_msg(odom, frame_id="odom", child_frame_id="base_link")
+    out = lib.compute(np.concatenate([q_v, q[3:]]), np.concatenate([V, nu[2:]]),
+                      conv.platform_reference_from_msg(pref),
+                      conv.arm_reference_from_msg(aref, arm_joints=topics.ARM_JOINTS))
+    np.testing.assert_allclose(_efforts(h.received["/ct/wheel_effort"][stamp]), out.tau_v, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(_efforts(h.received["/ct/joint_effort"][stamp]), out.tau_r, rtol=1e-12, atol=1e-14)
+    assert {"e_x", "e_phi", "e_q3", "ticks"} <= set(h.diagnostics["computed_torque_controller"])
+
+
+def test_trajectory_generator_publishes_the_reference_of_each_clock_tick_until_the_end(harness: Harness) -> None:
+    h = harness
+    h.wait_matched(["/clock"], ["/gen/platform", "/gen/arm"])
+    for t in (1.5, 1.502):
+        stamp = int(round(t * SEC))
+        h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(stamp)))
+        h.spin_until(lambda: stamp in h.received["/gen/platform"] and stamp in h.received["/gen/arm"],
+                     f"references at {t} s")
+        ref = TRAJ.reference(t)
+        p = conv.platform_reference_from_msg(h.received["/gen/platform"][stamp])
+        np.testing.assert_allclose([p.x_r, p.y_r, p.phi_r, p.v_r, p.w_r, p.v_r_dot, p.w_r_dot],
+                                   [ref.platform.x_r, ref.platform.y_r, ref.platform.phi_r, ref.platform.v_r,
+                                    ref.platform.w_r, ref.platform.v_r_dot, ref.platform.w_r_dot],
+                                   rtol=1e-12, atol=1e-15)
+        a = conv.arm_reference_from_msg(h.received["/gen/arm"][stamp], arm_joints=topics.ARM_JOINTS)
+        np.testing.assert_allclose(a.q_r_des_ddot, ref.arm.q_r_des_ddot, rtol=1e-12, atol=1e-15)
+    h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(SEC)))  # goes back in time: rejected
+    h.spin_until(lambda: h.counter("trajectory_generator", "rejected./clock") >= 1, "clock rejection")
+    end = 41 * SEC
+    h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(end)))
+    h.spin_until(lambda: h.diagnostic_messages.get("trajectory_generator", "").startswith("finished"),
+                 "the finished status")
+    assert end not in h.received["/gen/platform"]
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (["-p", "kx:=0.0"], ["kx", "0.0", "> 0"]),
+    (["-p", "K_dv:=[3.9, -0.09]"], ["K_dv", "-0.09", "positive definite"]),
+])
+def test_invalid_gain_fails_at_start_naming_parameter_value_and_range(args: list[str], expected: list[str]) -> None:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randrange(150, 231)))
+    proc = subprocess.run([_executable("platform_controller"), "--ros-args", *args], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    for text in expected:
+        assert text in proc.stderr + proc.stdout
