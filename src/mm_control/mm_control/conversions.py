@@ -66,7 +66,7 @@ def yaw_from_quaternion(q: Quaternion, what: str = "orientation") -> float:
     norm2 = x * x + y * y + z * z + w * w
     if not 0.25 < norm2 < 4.0:
         raise MessageError(f"{what} is not a unit quaternion (norm^2 = {norm2:.3g})")
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)) if norm2 > 0 else 0.0
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def quaternion_from_yaw(yaw: float) -> Quaternion:

@@ -11,7 +11,7 @@ they are stored as read-only (n, n) float arrays and must be symmetric positive 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -207,18 +207,3 @@ def load_gains(path: str | Path | None = None) -> Gains:
                                             Kd=_required(ct, COMPUTED_TORQUE_NODE, "Kd", source),
                                             source=source),
     )
-
-
-def diagonal(a: Array) -> list[float]:
-    """The diagonal of a gain matrix as plain floats (for ROS parameters and reports)."""
-    return [float(x) for x in np.diag(a)]
-
-
-def is_diagonal(a: Array) -> bool:
-    """True when the gain matrix `a` has no off-diagonal entries."""
-    return bool(np.all(a == np.diag(np.diag(a))))
-
-
-def as_sequence(value: Sequence[float] | Array) -> list[float]:
-    """A flat list of floats (helper for ROS double-array parameters)."""
-    return [float(x) for x in np.asarray(value, dtype=float).ravel()]
