@@ -87,9 +87,10 @@ def monitors(terms: ModelTerms, *, z: Array, r: Array, K_dv: Array, K_dr: Array,
 def arm_mode_rates(terms: ModelTerms, gains: ArmGains) -> Array:
     """Decay rates [1/s] of the arm's fast error modes: the eigenvalues of M22^-1 K_dr, ascending.
 
-    Eq. 34 with z = 0 is M22 r_dot + (C22 + K_dr) r = 0: r decays with these rates. With Table I
-    inertias and no actuator armature they reach about 1600-1900 1/s; the servos' 4e-3 kg m^2 of
-    reflected inertia brings them to about 120 1/s.
+    Eq. 34 with z = 0 is M22 r_dot + (C22 + K_dr) r = 0: r decays with these rates. Along the paper run,
+    with mm_description's model they reach about 580 1/s without actuator armature and about 100 1/s with
+    the servos' 4e-3 kg m^2 of reflected inertia; M22 = diag(I1, I2, I3) of Table I alone would give
+    1600-1900 1/s.
     """
     eig = np.linalg.eigvals(np.linalg.solve(terms.M22, gains.K_dr))
     return np.sort(eig.real)
