@@ -34,7 +34,7 @@ import yaml
 from mm_bringup import analysis
 from mm_bringup.bag import BagDamagedError, bag_info, recover
 from mm_bringup.graph import EXECUTABLES, Controller, endpoints, node_names, per_tick_topics
-from mm_bringup.processes import NodeSpec, ProcessGroup, ros_environment
+from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, ros_environment
 from mm_description.errors import ConfigError, MmError
 
 
@@ -92,27 +92,38 @@ class PreparedRun:
 
 def prepare(options: RunOptions) -> PreparedRun:
     """Validate everything and compute each node's parameters; start nothing. Raises ConfigError."""
-    from mm_control.gains import load_gains_file  # noqa: PLC0415 - keeps `mm --help` light
+    from mm_control.gains import load_gains, node_parameters  # noqa: PLC0415 - keeps `mm --help` light
     from mm_control.trajectory import load_trajectory
-    from mm_sim.config import load_preset
+    from mm_sim.config import load_hardware_file, load_preset
 
     if options.plant not in ("pybullet", "model"):
         raise ConfigError("--plant", options.plant, "pybullet or model")
     trajectory = load_trajectory(options.trajectory)
-    preset = load_preset(options.hardware)
+    gains = load_gains()
+    hardware_is_file = Path(options.hardware).suffix in (".yaml", ".yml")
+    if hardware_is_file:
+        load_hardware_file(options.hardware)
+    else:
+        load_preset(options.hardware)
     params: dict[str, dict[str, Any]] = {name: {} for name in EXECUTABLES}
-    for node, values in load_gains_file().items():
-        params.setdefault(node, {}).update(values)
+    for node in ("platform_controller", "arm_controller", "computed_torque_controller"):
+        params[node].update(node_parameters(node))
     duration = float(options.duration_s if options.duration_s is not None else trajectory.duration)
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError("--duration", options.duration_s, "> 0 s")
     rate = float(options.control_rate_hz or 500.0)
-    params["trajectory_generator"].update({"trajectory": options.trajectory})
+    q0, _nu0 = trajectory.initial_state()
+    params["trajectory_generator"].update({"trajectory": str(options.trajectory)})
     params["bridge"].update({
-        "plant": options.plant, "hardware": options.hardware, "seed": int(options.seed),
+        "plant": options.plant, "seed": int(options.seed),
         "mode": "realtime" if options.realtime else "lockstep", "duration_s": duration,
-        "control_rate_hz": rate, "initial_state": [float(v) for v in trajectory.initial_state()],
+        "control_rate_hz": rate, "q0": [float(v) for v in q0],
+        "K_dr": [float(v) for v in np.diag(gains.arm.K_dr)],
     })
+    if hardware_is_file:
+        params["bridge"]["hardware_file"] = str(Path(options.hardware).resolve())
+    else:
+        params["bridge"]["hardware"] = options.hardware
     for text in options.overrides:
         node, name, value = parse_override(text)
         params[node][name] = value
@@ -122,8 +133,7 @@ def prepare(options: RunOptions) -> PreparedRun:
     domain = options.domain_id if options.domain_id is not None else _pick_domain()
     info = {"controller": options.controller.value, "trajectory": options.trajectory,
             "hardware": options.hardware, "plant": options.plant, "seed": options.seed,
-            "control_rate_hz": rate, "duration_s": duration, "realtime": options.realtime,
-            "preset": preset.name if hasattr(preset, "name") else options.hardware}
+            "control_rate_hz": rate, "duration_s": duration, "realtime": options.realtime}
     return PreparedRun(options, Path(out), params, duration, rate, domain, info)
 
 
@@ -203,11 +213,16 @@ def execute(run: PreparedRun) -> RunResult:
             group.start(NodeSpec(name=name, executable=EXECUTABLES[name],
                                  ros_args=("--params-file", str(params_path))))
         expected = endpoints(run.options.controller)
-        died: list = []
+        died: list[RunningNode] = []
+        bridge = group.nodes["bridge"]
+
+        def collect() -> None:
+            # The bridge ending with status 0 is the end of the run, not a death.
+            died.extend(n for n in group.poll() if not (n is bridge and n.returncode == 0))
 
         def graph_ready() -> bool:
-            died.extend(group.poll())
-            return bool(died) or not supervisor.missing(expected)
+            collect()
+            return bool(died) or bridge.returncode is not None or not supervisor.missing(expected)
 
         if not supervisor.spin_until(graph_ready, timeout_s=run.options.graph_timeout_s):
             missing = ", ".join(f"{'pub' if e.publisher else 'sub'} {e.node} {e.topic}"
@@ -215,14 +230,13 @@ def execute(run: PreparedRun) -> RunResult:
             failures.append(f"the graph did not form within {run.options.graph_timeout_s:.0f} s; missing: {missing}")
         else:
             def bridge_done() -> bool:
-                died.extend(group.poll())
-                return bool(died) or group.nodes["bridge"].process.poll() is not None
+                collect()
+                return bool(died) or bridge.returncode is not None
 
             supervisor.spin_until(bridge_done, timeout_s=run.duration_s * 50 + 120.0,
                                   on_tick=lambda: progress.update(supervisor.sim_time_s))
             progress.update(supervisor.sim_time_s, final=True)
-            bridge_code = group.nodes["bridge"].process.poll()
-            if bridge_code is None and not died:
+            if bridge.returncode is None and not died:
                 failures.append("the bridge did not finish in time")
         for node in died:
             failures.append(f"node {node.spec.name} died with exit code {node.returncode}; "
@@ -272,10 +286,9 @@ def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = No
     info = dict(info or _sidecar_info(bag_dir))
     lyap = None
     if bool(np.isfinite(run.V_des[:, 3]).any()):
-        from mm_control.gains import load_gains_file  # noqa: PLC0415
+        from mm_control.gains import load_gains  # noqa: PLC0415
 
-        K = load_gains_file()["arm_controller"]["K"]
-        lyap = analysis.lyapunov_series(run, K=np.diag(K))
+        lyap = analysis.lyapunov_series(run, K=load_gains().arm.K)
     metrics = analysis.compute_metrics(run, info=info, V3=None if lyap is None else lyap["V3"])
     figures = write_figures(run, out / "figures", controller=str(metrics["controller"]),
                             arm_window_s=tuple(metrics["window"]["arm_s"]), lyapunov=lyap)
