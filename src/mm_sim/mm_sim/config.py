@@ -28,7 +28,7 @@ import yaml
 from mm_description.errors import ConfigError
 from mm_description.params import PAPER, RobotParams
 
-PRESET_NAMES: tuple[str, ...] = ("paper", "ideal")
+PRESET_NAMES: tuple[str, ...] = ("paper", "paper_no_coulomb", "ideal")
 
 
 class VelocityEstimate(Enum):
@@ -212,10 +212,34 @@ def preset_path(name: str) -> Path:
     return Path(str(resources.files("mm_sim") / "presets" / f"{name}.yaml"))
 
 
+def _extend(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """Resolve ``extends: <preset>``: the named packaged preset, section by section updated with `data`."""
+    base_name = data.get("extends")
+    if base_name is None:
+        return data
+    if base_name not in PRESET_NAMES:
+        raise ConfigError("extends", base_name, f"one of {list(PRESET_NAMES)}", source=source)
+    base_path = preset_path(base_name)
+    base = _extend(yaml.safe_load(base_path.read_text(encoding="utf-8")), str(base_path))
+    merged: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for key, value in data.items():
+        if key == "extends":
+            continue
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key].update(value)
+        else:
+            merged[key] = value
+    return merged
+
+
 def parse_hardware(data: object, *, name: str, source: str = "<mapping>") -> HardwareConfig:
-    """Build a :class:`HardwareConfig` from a mapping (the parsed YAML)."""
+    """Build a :class:`HardwareConfig` from a mapping (the parsed YAML).
+
+    ``extends: <preset>`` starts from a packaged preset and updates it section by section.
+    """
     if not isinstance(data, dict):
         raise ConfigError("preset", data, "a mapping with sections " + str(sorted(_SECTIONS)), source=source)
+    data = _extend(data, source)
     unknown = set(data) - set(_SECTIONS) - {"robot_overrides"}
     if unknown:
         key = sorted(unknown)[0]
@@ -232,7 +256,7 @@ def parse_hardware(data: object, *, name: str, source: str = "<mapping>") -> Har
 
 
 def load_preset(name: str) -> HardwareConfig:
-    """Load the packaged preset `name` (``paper`` or ``ideal``)."""
+    """Load the packaged preset `name` (one of :data:`PRESET_NAMES`)."""
     path = preset_path(name)
     return parse_hardware(yaml.safe_load(path.read_text(encoding="utf-8")), name=name, source=str(path))
 

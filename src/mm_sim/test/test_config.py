@@ -64,3 +64,19 @@ def test_dataclasses_are_frozen_and_validate_directly() -> None:
     link = LinkConfig()
     with pytest.raises(AttributeError):
         link.command_loss = 0.5  # type: ignore[misc]
+
+
+def test_a_preset_can_extend_another_section_by_section() -> None:
+    from mm_sim.config import load_preset
+
+    base, derived = load_preset("paper"), load_preset("paper_no_coulomb")
+    assert base.actuators.coulomb and not derived.actuators.coulomb
+    assert derived.actuators.viscous == base.actuators.viscous
+    assert derived.sensors == base.sensors and derived.link == base.link
+
+
+def test_extending_an_unknown_preset_is_refused() -> None:
+    from mm_sim.config import parse_hardware
+
+    with pytest.raises(ConfigError, match="extends"):
+        parse_hardware({"extends": "nope"}, name="x")
