@@ -19,7 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from mm_description import topics
@@ -27,7 +27,9 @@ from mm_description.dynamics import Model
 from mm_description.params import PAPER
 
 _DOMAINS = iter(random.Random(os.getpid() ^ int(time.time())).sample(range(100, 231), 40))
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MODEL = Model(PAPER)
 Q0 = [0.0, 0.0, 0.0, 0.0, 0.6, 0.8]
 
@@ -69,7 +71,7 @@ class Run:
         n.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
         n.create_subscription(Odometry, "/odom", self.odom.append, QOS)
         n.create_subscription(Odometry, "/ground_truth/odom", self.truth.append, QOS)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, QOS)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, DIAG_QOS)
         for topic, kind in (("/joint_states", JointState), ("/odom", Odometry), ("/ground_truth/odom", Odometry)):
             n.create_subscription(kind, topic, self.raw[topic].append, QOS, raw=True)
         self.pub_wheel = n.create_publisher(JointState, "/mm/platform/wheel_effort", QOS)

@@ -23,7 +23,7 @@ from mm_description.params import PAPER
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -36,7 +36,9 @@ from mm_control.platform import PlatformController
 from mm_control.trajectory import load_trajectory
 
 BIN = Path(__file__).resolve().parents[1] / ".venv" / "bin"
-QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAG_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 TIMEOUT_S = 20.0  # upper bound to wait for a message; a failure, never a timing assertion
 GAINS = load_gains()
 TRAJ = load_trajectory("paper")
@@ -75,7 +77,7 @@ class Harness:
                             ("/ct/joint_effort", JointState), ("/gen/platform", MultiDOFJointTrajectory),
                             ("/gen/arm", JointTrajectory)):
             self.node.create_subscription(kind, topic, self._collector(topic), QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, DIAG_QOS)
         self.pub = {
             "/odom": self.node.create_publisher(Odometry, "/odom", QOS),
             "/joint_states": self.node.create_publisher(JointState, "/joint_states", QOS),

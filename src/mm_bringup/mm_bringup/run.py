@@ -152,6 +152,7 @@ def write_params_file(run: PreparedRun, path: Path) -> None:
         values = dict(run.node_parameters.get(node, {}))
         if node == "recorder":
             values["output"] = str((run.out / "bag").resolve())
+            values.setdefault("diagnostics_period", 0.25)
         doc[node] = {"ros__parameters": values}
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
 
@@ -238,6 +239,11 @@ def execute(run: PreparedRun) -> RunResult:
             progress.update(supervisor.sim_time_s, final=True)
             if bridge.returncode is None and not died:
                 failures.append("the bridge did not finish in time")
+            elif not died:
+                # Everything published has been sent; wait until the recorder reports it written.
+                ticks = round(run.duration_s * run.control_rate_hz)
+                topics = per_tick_topics(run.options.controller)
+                supervisor.spin_until(lambda: all(supervisor.recorded(t) >= ticks for t in topics), timeout_s=10.0)
         for node in died:
             failures.append(f"node {node.spec.name} died with exit code {node.returncode}; "
                             f"last lines of {node.log_path}:\n{node.tail()}")

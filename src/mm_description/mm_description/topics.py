@@ -47,13 +47,18 @@ class Topic:
     `name`: default absolute topic name. `type`: ``pkg/msg/Type``. `publisher`: node (executable)
     that publishes it. `depth`: history depth (reliable, keep-last). `durability`: see
     :class:`Durability`.
+
+    The per-tick topics are TRANSIENT_LOCAL on both sides: a writer that sees its reader matched
+    does not mean the reader has matched the writer yet, so the first tick of a lockstep run could
+    otherwise be lost (seen here: 1 run in 3). With transient-local history the reader gets it on
+    matching. Volatile subscribers (``ros2 topic echo``, rclpy's /clock listener) still match.
     """
 
     name: str
     type: str
     publisher: str
     depth: int = 10
-    durability: Durability = Durability.VOLATILE
+    durability: Durability = Durability.TRANSIENT_LOCAL
 
 
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "bridge")
@@ -74,7 +79,8 @@ PLATFORM_DESIRED_VELOCITY = Topic(
 )
 WHEEL_EFFORT = Topic("/mm/platform/wheel_effort", "sensor_msgs/msg/JointState", "platform_controller")
 ARM_EFFORT = Topic("/mm/arm/joint_effort", "sensor_msgs/msg/JointState", "arm_controller")
-DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "*", depth=100)
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "*", depth=100,
+                    durability=Durability.VOLATILE)
 ROBOT_DESCRIPTION = Topic(
     "/robot_description", "std_msgs/msg/String", "bridge", depth=1, durability=Durability.TRANSIENT_LOCAL
 )

@@ -37,7 +37,6 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
@@ -133,7 +132,7 @@ class Replayer(Node):
                 message_class(topic.type), name, rclpy_qos(profiles[0], min_depth=10)
             )
         self._clock_pub = (
-            self.create_publisher(Clock, topics.CLOCK.name, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            self.create_publisher(Clock, topics.CLOCK.name, rclpy_qos(QosProfile.from_topic(topics.CLOCK)))
             if options.clock
             else None
         )

@@ -1,7 +1,9 @@
 """The supervisor: the `mm run` process's own rclpy node, which watches the graph it started.
 
-It waits until every endpoint of the contract is visible in the ROS graph, follows `/clock` for
-the progress bar, and collects the nodes' last `/diagnostics` statuses. It publishes nothing.
+It waits until every endpoint of the contract is visible in the ROS graph and collects the nodes'
+last `/diagnostics` statuses (the bridge's tick counter drives the progress bar; the recorder's
+per-topic counts tell when everything published has reached the bag). It does not subscribe to
+`/clock`: at 500 Hz that alone would cost the supervisor a tenth of a core. It publishes nothing.
 """
 
 from __future__ import annotations
@@ -13,8 +15,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 
 from mm_bringup.graph import Endpoint
 from mm_description import topics as T
@@ -30,19 +30,20 @@ class Supervisor:
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.sim_time_s = 0.0
-        self.clock_messages = 0
         self.diagnostics: dict[str, dict[str, str]] = {}
-        self.node.create_subscription(Clock, T.CLOCK.name, self._on_clock,
-                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS.name, self._on_diagnostics, 100)
 
-    def _on_clock(self, msg: Clock) -> None:
-        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
-        self.clock_messages += 1
-
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.sim_time_s = max(self.sim_time_s, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         for status in msg.status:
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def recorded(self, topic: str) -> int:
+        """Messages of `topic` the recorder reported as written (its last /diagnostics)."""
+        try:
+            return int(self.diagnostics.get("recorder", {}).get(topic, "0"))
+        except ValueError:
+            return 0
 
     def missing(self, expected: Iterable[Endpoint]) -> list[Endpoint]:
         """Endpoints of `expected` not (yet) visible in the graph."""
