@@ -265,7 +265,7 @@ def test_written_bag_opens_with_rosbags_anyreader_and_deserializes(store: Typest
             c.topic: c.ext.offered_qos_profiles[0].durability.name for c in reader.connections  # type: ignore[union-attr]
         }
         assert durability[topics.ROBOT_DESCRIPTION.name] == "TRANSIENT_LOCAL"
-        assert durability[topics.ODOM.name] == "VOLATILE"
+        assert durability[topics.ODOM.name] == topics.ODOM.durability.name  # the contract's QoS
         assert {c.topic: c.digest for c in reader.connections}[topics.ODOM.name] == type_description_hash(
             topics.ODOM.type
         )

@@ -1,0 +1,136 @@
+"""The whole graph in lockstep, as `mm run` starts it: every node its own process, on its own domain.
+
+Short runs (a few seconds of sim time) of the paper's trajectory; the assertions are the issue's:
+the bag holds every contract topic with one message per tick, the tracking errors stay below the
+bounds stated here, `mm analyze` on the bag reproduces the run's metrics, and an independent reader
+(rosbags) opens the bag.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+
+from mm_bringup.bag import bag_info
+from mm_bringup.graph import Controller, per_tick_topics
+from mm_bringup.run import RunOptions, analyse_bag, execute, main_run, prepare
+from mm_description import topics as T
+
+DURATION_S = 3.0
+TICKS = int(DURATION_S * 500)
+
+
+def _domain() -> int:
+    return random.SystemRandom().randint(120, 232)
+
+
+def _run(tmp: Path, controller: Controller, **kw: object):  # noqa: ANN202
+    options = RunOptions(controller=controller, duration_s=DURATION_S, out=tmp / controller.value,
+                         domain_id=_domain(), progress=False, **kw)  # type: ignore[arg-type]
+    return execute(prepare(options))
+
+
+@pytest.fixture(scope="module")
+def decentralized_run(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+    return _run(tmp_path_factory.mktemp("graph"), Controller.DECENTRALIZED, hardware="paper_no_coulomb")
+
+
+def test_the_decentralized_run_completes_cleanly(decentralized_run) -> None:  # noqa: ANN001
+    assert decentralized_run.failures == []
+    assert set(decentralized_run.exit_codes.values()) == {0}, decentralized_run.exit_codes
+
+
+def test_the_bag_holds_every_contract_topic_once_per_tick(decentralized_run) -> None:  # noqa: ANN001
+    counts = bag_info(decentralized_run.out / "bag").counts
+    for topic in per_tick_topics(Controller.DECENTRALIZED):
+        assert counts[topic] == TICKS, topic
+    assert counts[T.ROBOT_DESCRIPTION.name] == 1
+    assert counts[T.DIAGNOSTICS.name] > 0
+
+
+def test_tracking_errors_stay_within_bounds(decentralized_run) -> None:  # noqa: ANN001
+    # Bounds for the first 3 s of the paper run from the paper's initial arm error (-8, -8, -15) deg,
+    # PyBullet contacts, encoders, servo quantization, one tick of radio delay, viscous friction:
+    # the arm converges within about a second; the platform is kicked by the arm (S^T M12 r_dot).
+    # Measured here: x 0.039 m, y 0.023 m, phi 0.22 rad (the arm's kick on the heading), joints 0.01-0.02 deg.
+    m = decentralized_run.metrics
+    assert m["rmse_true"]["x_m"] < 0.06
+    assert m["rmse_true"]["y_m"] < 0.04
+    assert m["rmse_true"]["phi_rad"] < 0.35
+    for q in ("q1_deg", "q2_deg", "q3_deg"):
+        assert m["rmse_true"][q] < 1.0, q  # steady-state window 1.5-3 s
+    assert m["lyapunov"]["V3_end"] < 0.2 * m["lyapunov"]["V3_start"]
+
+
+def test_analyze_on_the_bag_reproduces_the_runs_metrics(decentralized_run, tmp_path: Path) -> None:  # noqa: ANN001
+    again = analyse_bag(decentralized_run.out / "bag", tmp_path)
+    recorded = json.loads((decentralized_run.out / "metrics.json").read_text())
+    for table in ("rmse_true", "rmse_measured", "max_abs_true"):
+        assert again[table] == recorded[table]
+    assert (tmp_path / "report.md").exists()
+    assert {p.name for p in (tmp_path / "figures").iterdir()} >= {"fig05_platform_path.png", "fig10_joint_errors.png"}
+
+
+def test_an_independent_reader_opens_the_bag(decentralized_run) -> None:  # noqa: ANN001
+    with AnyReader([decentralized_run.out / "bag"]) as reader:
+        odom = [c for c in reader.connections if c.topic == T.GROUND_TRUTH_ODOM.name]
+        stamps = []
+        for conn, _t, raw in reader.messages(connections=odom):
+            stamps.append(reader.deserialize(raw, conn.msgtype).header.stamp.nanosec)
+    assert len(stamps) == TICKS
+    assert stamps[:3] == [0, 2_000_000, 4_000_000]
+
+
+def test_the_computed_torque_graph_runs_and_records_both_efforts(tmp_path: Path) -> None:
+    result = _run(tmp_path, Controller.COMPUTED_TORQUE, hardware="ideal", plant="model")
+    assert result.failures == []
+    counts = bag_info(result.out / "bag").counts
+    assert counts[T.WHEEL_EFFORT.name] == counts[T.ARM_EFFORT.name] == TICKS
+    assert T.PLATFORM_DESIRED_VELOCITY.name not in counts or counts[T.PLATFORM_DESIRED_VELOCITY.name] == 0
+    assert result.metrics["controller"] == "computed_torque"
+
+
+def test_a_killed_recorder_is_reported_and_its_bag_recovered(tmp_path: Path) -> None:
+    options = RunOptions(duration_s=6.0, out=tmp_path / "killed", domain_id=_domain(), progress=False,
+                         hardware="ideal")
+    prepared = prepare(options)
+
+    def kill_recorder_when_recording() -> None:
+        deadline = time.monotonic() + 60
+        mcap = tmp_path / "killed" / "bag" / "bag_0.mcap"
+        while time.monotonic() < deadline:
+            if mcap.exists() and mcap.stat().st_size > 200_000:
+                for pid in os.popen("pgrep -f 'bin/recorder --ros-args'").read().split():
+                    cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="ignore")
+                    if str(prepared.out) in cmdline:  # this run's recorder only
+                        os.kill(int(pid), signal.SIGKILL)
+                return
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_recorder_when_recording)
+    killer.start()
+    result = execute(prepared)
+    killer.join()
+    assert any(f.startswith("node recorder died") for f in result.failures), result.failures
+    assert any("recovered" in f for f in result.failures), result.failures
+    counts = bag_info(result.out / "bag").counts
+    assert 0 < counts[T.CLOCK.name] < 3000  # what reached complete chunks, not the whole run
+    assert result.metrics is not None  # and the recovered bag was analysed
+
+
+def test_a_bad_configuration_exits_2_before_starting_any_node(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nduration: -3\n")
+    code = main_run(RunOptions(trajectory=str(bad), out=tmp_path / "never", progress=False))
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "duration" in err
+    assert not (tmp_path / "never").exists()
