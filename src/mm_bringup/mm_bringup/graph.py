@@ -95,7 +95,17 @@ PER_TICK_TOPICS = (
 )
 
 
-def per_tick_topics(controller: Controller) -> tuple[str, ...]:
-    """PER_TICK_TOPICS plus the desired velocity for the decentralized controller."""
+def per_tick_topics(controller: Controller, *, realtime: bool = False) -> tuple[str, ...]:
+    """PER_TICK_TOPICS plus the desired velocity for the decentralized controller.
+
+    In real-time mode the bridge does not wait for the commands, so only the topics it publishes
+    itself are guaranteed one message per tick.
+    """
+    if realtime:
+        return tuple(t for t in PER_TICK_TOPICS if t in _BRIDGE_TOPICS)
     extra = (T.PLATFORM_DESIRED_VELOCITY.name,) if controller is Controller.DECENTRALIZED else ()
     return PER_TICK_TOPICS + extra
+
+
+_BRIDGE_TOPICS = frozenset({T.CLOCK.name, T.JOINT_STATES.name, T.ODOM.name, T.GROUND_TRUTH_ODOM.name,
+                            T.GROUND_TRUTH_JOINT_STATES.name})

@@ -242,7 +242,7 @@ def execute(run: PreparedRun) -> RunResult:
             elif not died:
                 # Everything published has been sent; wait until the recorder reports it written.
                 ticks = round(run.duration_s * run.control_rate_hz)
-                topics = per_tick_topics(run.options.controller)
+                topics = per_tick_topics(run.options.controller, realtime=run.options.realtime)
                 supervisor.spin_until(lambda: all(supervisor.recorded(t) >= ticks for t in topics), timeout_s=10.0)
         for node in died:
             failures.append(f"node {node.spec.name} died with exit code {node.returncode}; "
@@ -269,16 +269,16 @@ def execute(run: PreparedRun) -> RunResult:
         result.metrics = analyse_bag(bag_dir, run.out, info=run.info)
         result.metrics["wall_s"] = result.wall_s
         analysis.write_metrics(result.metrics, run.out / "metrics.json")
-        failures.extend(check_counts(bag_dir, run.options.controller))
+        failures.extend(check_counts(bag_dir, run.options.controller, realtime=run.options.realtime))
     return result
 
 
-def check_counts(bag_dir: Path, controller: Controller) -> list[str]:
+def check_counts(bag_dir: Path, controller: Controller, *, realtime: bool = False) -> list[str]:
     """Every per-tick topic must hold as many messages as there were ticks (/clock messages)."""
     counts = bag_info(bag_dir).counts
     ticks = counts.get("/clock", 0)
     problems = []
-    for topic in per_tick_topics(controller):
+    for topic in per_tick_topics(controller, realtime=realtime):
         if counts.get(topic, 0) != ticks:
             problems.append(f"bag holds {counts.get(topic, 0)} messages on {topic}, expected {ticks} (one per tick)")
     return problems
