@@ -102,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("runs", nargs="+", help="run directories, bags or metrics.json files")
     cmp_.add_argument("--out", type=Path, default=None, help="directory for the overlay figures")
     cmp_.set_defaults(func=_cmd_compare)
+
+    # `mm replay ...` hands its arguments to the replay node untouched (see main()).
+    sub.add_parser("replay", help="republish a bag on its topics with /clock (`mm replay --help`)", add_help=False)
     model = sub.add_parser("model", help="print the robot model (Table I, choices, mass matrix)")
     model.add_argument("--q-r-deg", type=float, nargs=3, default=[45.0, 50.0, 50.0], metavar=("Q1", "Q2", "Q3"),
                        help="arm configuration at which to evaluate the model [deg] (default: 45 50 50)")
@@ -110,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["replay"]:
+        from mm_bringup.nodes.replay import main as replay_main
+
+        return replay_main(["replay", *argv[1:]])
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
