@@ -338,6 +338,10 @@ def test_trajectory_generator_publishes_the_reference_of_each_clock_tick_until_t
         np.testing.assert_allclose(a.q_r_des_ddot, ref.arm.q_r_des_ddot, rtol=1e-12, atol=1e-15)
     h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(SEC)))  # goes back in time: rejected
     h.spin_until(lambda: h.counter("trajectory_generator", "rejected./clock") >= 1, "clock rejection")
+    # walk the clock to the end: a /clock jumping more than 1 s ahead is rejected as from the far future
+    for stamp in range(2 * SEC, 40 * SEC + 1, SEC // 2):
+        h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(stamp)))
+        h.spin_until(lambda: stamp in h.received["/gen/platform"], f"references at {stamp} ns")
     end = 41 * SEC
     h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(end)))
     h.spin_until(lambda: h.diagnostic_messages.get("trajectory_generator", "").startswith("finished"),

@@ -39,7 +39,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from mm_bringup.run import RunOptions, main_run
 
     options = RunOptions(
-        controller=Controller(args.controller), trajectory=args.trajectory, hardware=args.hardware,
+        controller=Controller(args.controller), trajectory=args.trajectory, hardware=args.hardware, gains=args.gains,
         plant=args.plant, duration_s=args.duration, seed=args.seed, realtime=args.realtime,
         control_rate_hz=args.control_rate, out=args.out, overrides=tuple(args.param or ()),
         domain_id=args.domain_id, progress=not args.no_progress,
@@ -80,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="control strategy (default: decentralized, eq. 17/25/32)")
     run.add_argument("--trajectory", default="paper", help="trajectory name or YAML/CSV file (default: paper)")
     run.add_argument("--hardware", default="paper", help="hardware preset: paper | ideal (default: paper)")
+    run.add_argument("--gains", type=Path, default=None, metavar="FILE",
+                     help="controller gains, a ROS 2 params file like mm_control/config/gains.yaml "
+                          "(default: the paper's gains)")
     run.add_argument("--plant", choices=["pybullet", "model"], default="pybullet",
                      help="physics: PyBullet contacts or the exact constrained model (default: pybullet)")
     run.add_argument("--duration", type=float, default=None, help="run length [s] (default: the trajectory's)")

@@ -10,6 +10,11 @@
 4. Stop every node with SIGINT (the recorder finalizes its bag), check each exit code; if a node
    died, say which, with the tail of its log; the bag is finalized (or recovered) and analysed
    all the same.
+   Death policy: any node's death ends the run (status 1). When a controller or the trajectory
+   generator dies while the bridge and the recorder live, the run goes on for a grace period of
+   ``lockstep_timeout_s`` (realtime: ``watchdog_timeout_s``) + :data:`DEATH_GRACE_S` of wall time,
+   so that the bag shows the bridge's watchdog zeroing the missing torques; then it stops. A dead
+   bridge or recorder stops the run at once. Each wait is bounded: no dead node makes a run hang.
 5. Analyse the bag: ``metrics.json``, ``report.md``, ``figures/``; check that every per-tick topic
    holds one message per tick.
 """
@@ -38,6 +43,10 @@ from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, ros_enviro
 from mm_description.errors import ConfigError, MmError
 
 
+#: Wall time [s] a run goes on after a controller's death, beyond the bridge's own timeout (module docstring).
+DEATH_GRACE_S = 2.0
+
+
 class RunError(MmError, RuntimeError):
     """The run did not complete as it should (a node died, the graph never formed, data was lost)."""
 
@@ -49,6 +58,7 @@ class RunOptions:
     controller: Controller = Controller.DECENTRALIZED
     trajectory: str = "paper"
     hardware: str = "paper"
+    gains: Path | None = None
     plant: str = "pybullet"
     duration_s: float | None = None
     seed: int = 0
@@ -99,7 +109,7 @@ def prepare(options: RunOptions) -> PreparedRun:
     if options.plant not in ("pybullet", "model"):
         raise ConfigError("--plant", options.plant, "pybullet or model")
     trajectory = load_trajectory(options.trajectory)
-    gains = load_gains()
+    gains = load_gains(options.gains)
     hardware_is_file = Path(options.hardware).suffix in (".yaml", ".yml")
     if hardware_is_file:
         load_hardware_file(options.hardware)
@@ -107,7 +117,7 @@ def prepare(options: RunOptions) -> PreparedRun:
         load_preset(options.hardware)
     params: dict[str, dict[str, Any]] = {name: {} for name in EXECUTABLES}
     for node in ("platform_controller", "arm_controller", "computed_torque_controller"):
-        params[node].update(node_parameters(node))
+        params[node].update(node_parameters(node, path=options.gains))
     duration = float(options.duration_s if options.duration_s is not None else trajectory.duration)
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError("--duration", options.duration_s, "> 0 s")
@@ -132,7 +142,8 @@ def prepare(options: RunOptions) -> PreparedRun:
     out = options.out or Path("runs") / f"{stamp}-{options.controller.value}"
     domain = options.domain_id if options.domain_id is not None else _pick_domain()
     info = {"controller": options.controller.value, "trajectory": options.trajectory,
-            "hardware": options.hardware, "plant": options.plant, "seed": options.seed,
+            "hardware": options.hardware, "gains": None if options.gains is None else str(options.gains),
+            "plant": options.plant, "seed": options.seed,
             "control_rate_hz": rate, "duration_s": duration, "realtime": options.realtime}
     return PreparedRun(options, Path(out), params, duration, rate, domain, info)
 
@@ -236,6 +247,17 @@ def execute(run: PreparedRun) -> RunResult:
 
             supervisor.spin_until(bridge_done, timeout_s=run.duration_s * 50 + 120.0,
                                   on_tick=lambda: progress.update(supervisor.sim_time_s))
+            survivors = {"bridge", "recorder"}
+            if died and bridge.returncode is None and not survivors & {n.spec.name for n in died}:
+                # A controller or the trajectory generator died: let the bridge's watchdog act and the
+                # recorder record it (module docstring, death policy), then stop.
+                dead = len(died)
+
+                def another_death() -> bool:
+                    collect()
+                    return len(died) > dead or bridge.returncode is not None
+
+                supervisor.spin_until(another_death, timeout_s=_death_grace_s(run))
             progress.update(supervisor.sim_time_s, final=True)
             if bridge.returncode is None and not died:
                 failures.append("the bridge did not finish in time")
@@ -273,6 +295,15 @@ def execute(run: PreparedRun) -> RunResult:
     return result
 
 
+def _death_grace_s(run: PreparedRun) -> float:
+    """Wall time [s] the run goes on after a controller's death: the bridge's timeout + DEATH_GRACE_S."""
+    from mm_sim.bridge_config import BridgeConfig  # noqa: PLC0415
+
+    bridge = run.node_parameters.get("bridge", {})
+    key = "watchdog_timeout_s" if run.options.realtime else "lockstep_timeout_s"
+    return float(bridge.get(key, getattr(BridgeConfig(), key))) + DEATH_GRACE_S
+
+
 def check_counts(bag_dir: Path, controller: Controller, *, realtime: bool = False) -> list[str]:
     """Every per-tick topic must hold as many messages as there were ticks (/clock messages)."""
     counts = bag_info(bag_dir).counts
@@ -294,7 +325,7 @@ def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = No
     if bool(np.isfinite(run.V_des[:, 3]).any()):
         from mm_control.gains import load_gains  # noqa: PLC0415
 
-        lyap = analysis.lyapunov_series(run, K=load_gains().arm.K)
+        lyap = analysis.lyapunov_series(run, K=load_gains(info.get("gains")).arm.K)  # the run's own gains file
     metrics = analysis.compute_metrics(run, info=info, V3=None if lyap is None else lyap["V3"])
     figures = write_figures(run, out / "figures", controller=str(metrics["controller"]),
                             arm_window_s=tuple(metrics["window"]["arm_s"]), lyapunov=lyap)

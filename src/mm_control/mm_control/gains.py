@@ -10,6 +10,7 @@ they are stored as read-only (n, n) float arrays and must be symmetric positive 
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -187,15 +188,41 @@ def _required(params: Mapping[str, Any], node: str, name: str, source: str) -> A
     return params[name]
 
 
+#: The gain parameters of each controller node (every other parameter of a node is not a gain).
+GAIN_NAMES: dict[str, tuple[str, ...]] = {
+    PLATFORM_NODE: ("kx", "k1", "k2", "K_dv", "K"),
+    ARM_NODE: ("K", "K_dr"),
+    COMPUTED_TORQUE_NODE: ("Kp", "Kd"),
+}
+
+
+def _check_mistyped(params: Mapping[str, Any], node: str, source: str) -> None:
+    """A key that is no gain but looks like one (``kxx``, ``K_dvv``, ``k_1``) is a typo: ConfigError.
+
+    Other keys (a node's non-gain parameters such as ``armature``) pass: the node validates them.
+    """
+    known = {name for names in GAIN_NAMES.values() for name in names}
+    for key in params:
+        if key in known:
+            continue
+        match = difflib.get_close_matches(str(key), sorted(known), n=1, cutoff=0.6)
+        if match:
+            raise ConfigError(f"{node}.{key}", params[key], f"a known parameter (did you mean {match[0]!r}? gains of "
+                              f"{node}: {', '.join(GAIN_NAMES[node])})", source=source)
+
+
 def load_gains(path: str | Path | None = None) -> Gains:
     """Read every gain from a ROS 2 params file (default: the shipped ``config/gains.yaml``).
 
-    Raises ConfigError naming the file, the parameter, its value and the allowed range.
+    Raises ConfigError naming the file, the parameter, its value and the allowed range; a key that
+    looks like a mistyped gain name is an error too.
     """
     source = str(Path(path) if path is not None else default_gains_path())
     pc = node_parameters(PLATFORM_NODE, path=source)
     ac = node_parameters(ARM_NODE, path=source)
     ct = node_parameters(COMPUTED_TORQUE_NODE, path=source)
+    for node, params in ((PLATFORM_NODE, pc), (ARM_NODE, ac), (COMPUTED_TORQUE_NODE, ct)):
+        _check_mistyped(params, node, source)
     return Gains(
         kinematic=KinematicGains(kx=_required(pc, PLATFORM_NODE, "kx", source),
                                  k1=_required(pc, PLATFORM_NODE, "k1", source),

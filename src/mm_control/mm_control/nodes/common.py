@@ -26,6 +26,9 @@ from mm_control.conversions import MessageError, diagnostics_to_msg, stamp_to_ns
 REJECT_LOG_PERIOD_S = 2.0
 #: Wall-clock seconds after which a node that published no diagnostics publishes them anyway.
 IDLE_DIAGNOSTICS_PERIOD_S = 1.0
+#: An input stamped more than this after the node's /clock is from the far future: rejected and counted
+#: (``rejected_future_stamp``) [ns]. In lockstep an input is at most one tick ahead of /clock.
+MAX_FUTURE_NS = 1_000_000_000
 
 
 def qos(topic: topics.Topic) -> QoSProfile:
@@ -145,8 +148,8 @@ class SyncedNode(MmNode):
     """A node that computes once per control tick, when every input stamped t_k is in (exact-stamp match).
 
     Subclasses call :meth:`subscribe_input` per input and implement :meth:`tick`. A message that fails its
-    conversion, or whose stamp is not after the last completed tick, or repeats a stamp, is rejected and
-    counted under its topic; StampSync's discarded incomplete stamps are reported as ``dropped``.
+    conversion, or whose stamp is not after the last completed tick, or lies more than MAX_FUTURE_NS after
+    /clock, or repeats a stamp, is rejected and counted under its topic; StampSync's discarded incomplete stamps are reported as ``dropped``.
     """
 
     def __init__(self, node_name: str, inputs: Sequence[str]) -> None:
@@ -174,6 +177,10 @@ class SyncedNode(MmNode):
         if last is not None and stamp_ns <= last:
             self.reject(self.topic_of[name], f"stamp {stamp_ns} ns is not after the last tick {last} ns")
             return
+        if (last is None or stamp_ns > last + MAX_FUTURE_NS) and self._in_future(stamp_ns):
+            self.counters["rejected_future_stamp"] += 1
+            self.reject(self.topic_of[name], f"stamp {stamp_ns} ns lies more than {MAX_FUTURE_NS} ns after /clock")
+            return
         self.last_stamp_ns = max(self.last_stamp_ns, stamp_ns)
         before = self.sync.duplicates
         ready = self.sync.put(name, stamp_ns, value)
@@ -181,6 +188,13 @@ class SyncedNode(MmNode):
             self.reject(self.topic_of[name], f"second message for stamp {stamp_ns} ns")
         if ready is not None:
             self.tick(stamp_ns, ready)
+
+    def _in_future(self, stamp_ns: int) -> bool:
+        """Whether `stamp_ns` lies more than MAX_FUTURE_NS after the node's clock (/clock; 0: none yet, no check).
+
+        Only asked when the stamp is far from the last tick, so a normal tick never reads the clock."""
+        now_ns = self.get_clock().now().nanoseconds
+        return now_ns > 0 and stamp_ns > now_ns + MAX_FUTURE_NS
 
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
         """Compute and publish the commands of tick `stamp_ns` from the converted `inputs`."""

@@ -3,7 +3,8 @@
 On each /clock message t_k (lockstep: the bridge publishes /clock, then the state), it publishes
 /mm/reference/platform, /mm/reference/arm and /mm/reference/end_effector stamped t_k, for the
 trajectory time t = t_k - start_time in [0, duration]. Past the end it publishes nothing and says so
-on /diagnostics (message "finished ..."); a /clock that does not advance is rejected and counted.
+on /diagnostics (message "finished ..."); a /clock that does not advance, or jumps more than
+MAX_FUTURE_NS ahead, is rejected and counted.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from geometry_msgs.msg import PointStamped
 
 from mm_control import conversions as conv
-from mm_control.nodes.common import MmNode, qos, run
+from mm_control.nodes.common import MAX_FUTURE_NS, MmNode, qos, run
 from mm_control.trajectory import load_trajectory
 
 NODE = "trajectory_generator"
@@ -62,6 +63,11 @@ class TrajectoryGeneratorNode(MmNode):
         stamp_ns = conv.stamp_to_ns(msg.clock)
         if self.last_clock_ns is not None and stamp_ns <= self.last_clock_ns:
             self.reject(self.clock_topic, f"clock {stamp_ns} ns does not advance past {self.last_clock_ns} ns")
+            return
+        if self.last_clock_ns is not None and stamp_ns > self.last_clock_ns + MAX_FUTURE_NS:
+            self.counters["rejected_future_stamp"] += 1
+            self.reject(self.clock_topic, f"clock {stamp_ns} ns jumps more than {MAX_FUTURE_NS} ns past "
+                                          f"{self.last_clock_ns} ns")
             return
         self.last_clock_ns = stamp_ns
         self.last_stamp_ns = stamp_ns

@@ -1,0 +1,395 @@
+"""Fault matrix 2 (issue 6): malformed input on every input topic of every node.
+
+NaN, inf, wrong-length arrays, unknown joint names (or frames, where a message has no names), stamps
+from the past and from the far future, sent to the real node processes on their own ROS domain:
+
+- bridge: /mm/platform/wheel_effort, /mm/arm/joint_effort;
+- platform_controller: /odom, /joint_states, /mm/reference/platform, /mm/reference/arm;
+- arm_controller: /odom, /joint_states, /mm/reference/arm, /mm/platform/desired_velocity;
+- computed_torque_controller: /odom, /joint_states, /mm/reference/platform, /mm/reference/arm;
+- trajectory_generator: /clock (integers only: past and far-future stamps);
+- the recorder has no input it interprets (it stores raw bytes).
+
+Each bad message must be counted as rejected on /diagnostics (``rejected.<topic>``), no node may crash,
+every node must still compute the next good tick, and no published value may be non-finite.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import os
+import random
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from copy import deepcopy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from mm_control import conversions as conv
+from mm_control.nodes.common import MAX_FUTURE_NS
+from mm_control.trajectory import load_trajectory
+from mm_description import topics
+
+BIN = Path(__file__).resolve().parents[1] / ".venv" / "bin"
+# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+TIMEOUT_S = 30.0  # upper bound to wait for a message; a failure, never a timing assertion
+SEC = 1_000_000_000
+DT = 2_000_000
+TRAJ = load_trajectory("paper")
+FAR_FUTURE_NS = 100 * SEC
+assert FAR_FUTURE_NS > MAX_FUTURE_NS
+
+DESIRED_VELOCITY = "/test/desired_velocity"
+NODES: dict[str, list[str]] = {  # outputs remapped so that the nodes do not feed each other
+    "platform_controller": [],
+    "arm_controller": [f"desired_velocity_topic:={DESIRED_VELOCITY}"],
+    "computed_torque_controller": ["wheel_effort_topic:=/ct/wheel_effort", "joint_effort_topic:=/ct/joint_effort"],
+    "trajectory_generator": ["platform_reference_topic:=/gen/platform", "arm_reference_topic:=/gen/arm",
+                             "end_effector_topic:=/gen/end_effector"],
+}
+INPUTS: dict[str, list[str]] = {
+    "platform_controller": ["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
+    "arm_controller": ["/odom", "/joint_states", "/mm/reference/arm", DESIRED_VELOCITY],
+    "computed_torque_controller": ["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
+}
+OUTPUTS: dict[str, type] = {
+    "/mm/platform/wheel_effort": JointState, "/mm/platform/desired_velocity": MultiDOFJointTrajectory,
+    "/mm/arm/joint_effort": JointState, "/ct/wheel_effort": JointState, "/ct/joint_effort": JointState,
+    "/gen/platform": MultiDOFJointTrajectory, "/gen/arm": JointTrajectory,
+}
+TYPES: dict[str, type] = {"/odom": Odometry, "/joint_states": JointState, "/mm/reference/platform":
+                          MultiDOFJointTrajectory, "/mm/reference/arm": JointTrajectory,
+                          DESIRED_VELOCITY: MultiDOFJointTrajectory, "/clock": Clock}
+
+
+def _domain() -> int:
+    return random.Random(os.getpid() ^ time.time_ns()).randrange(100, 231)
+
+
+def _executable(name: str) -> str:
+    path = BIN / name
+    return str(path) if path.exists() else name
+
+
+def numbers(msg: Any) -> list[float]:
+    """Every float field of a message, recursively (sequences included)."""
+    out: list[float] = []
+    if isinstance(msg, float):
+        return [msg]
+    if isinstance(msg, (list, tuple, array.array, np.ndarray)):
+        for item in msg:
+            out += numbers(float(item) if isinstance(item, (np.floating, float)) else item)
+        return out
+    if hasattr(msg, "get_fields_and_field_types"):
+        for name in msg.get_fields_and_field_types():
+            out += numbers(getattr(msg, name))
+    return out
+
+
+class Peer:
+    """A test node on its own domain that plays every peer of the nodes under test."""
+
+    def __init__(self, domain: int, publishers: dict[str, type], subscriptions: dict[str, type]) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node("faults_peer", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list[Any]] = defaultdict(list)
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.diagnostic_values_seen: list[str] = []
+        for topic, kind in subscriptions.items():
+            self.node.create_subscription(kind, topic, self._collector(topic), QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, DIAG_QOS)
+        self.pub = {t: self.node.create_publisher(k, t, QOS) for t, k in publishers.items()}
+
+    def _collector(self, topic: str) -> Callable[[Any], None]:
+        return self.received[topic].append
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            self.diagnostic_values_seen += [kv.value for kv in status.values]
+
+    def stamps(self, topic: str) -> set[int]:
+        return {conv.stamp_to_ns(m.header.stamp) for m in self.received[topic]}
+
+    def spin_until(self, predicate: Callable[[], bool], what: str) -> None:
+        deadline = time.monotonic() + TIMEOUT_S
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out waiting for {what}; diagnostics: {self.diagnostics}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def counter(self, node: str, key: str) -> int:
+        return int(self.diagnostics.get(node, {}).get(key, "0"))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _stop(procs: dict[str, subprocess.Popen[str]]) -> dict[str, str]:
+    outputs = {}
+    for name, proc in procs.items():
+        proc.send_signal(2)  # SIGINT: the node's own clean shutdown
+    for name, proc in procs.items():
+        try:
+            outputs[name] = proc.communicate(timeout=15)[0]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            outputs[name] = proc.communicate()[0]
+    return outputs
+
+
+# ------------------------------------------------------------------------------- good messages
+
+
+def good_messages(stamp_ns: int) -> dict[str, Any]:
+    """One consistent set of inputs for tick `stamp_ns` near the paper reference."""
+    t = stamp_ns * 1e-9
+    ref = TRAJ.reference(t)
+    q = np.concatenate([ref.platform.q_v_r, ref.arm.q_r_des]) + 0.01
+    nu = np.concatenate([ref.platform.V_ref, ref.arm.q_r_des_dot])
+    odom = Odometry()
+    odom.header.stamp = conv.ns_to_stamp(stamp_ns)
+    odom.header.frame_id, odom.child_frame_id = topics.ODOM_FRAME, topics.BASE_FRAME
+    odom.pose.pose.position.x, odom.pose.pose.position.y = float(q[0]), float(q[1])
+    odom.pose.pose.orientation = conv.quaternion_from_yaw(float(q[2]))
+    odom.twist.twist.linear.x, odom.twist.twist.angular.z = float(nu[0]), float(nu[1])
+    joints = JointState()
+    joints.header.stamp = conv.ns_to_stamp(stamp_ns)
+    joints.name = [*topics.WHEEL_JOINTS, *topics.ARM_JOINTS]
+    joints.position = [0.3, -0.2, *(float(v) for v in q[3:])]
+    joints.velocity = [1.5, 1.4, *(float(v) for v in nu[2:])]
+    joints.effort = [0.0] * 5
+    return {
+        "/odom": odom, "/joint_states": joints,
+        "/mm/reference/platform": conv.platform_reference_to_msg(ref.platform, stamp_ns, frame_id=topics.ODOM_FRAME),
+        "/mm/reference/arm": conv.arm_reference_to_msg(ref.arm, stamp_ns, arm_joints=topics.ARM_JOINTS),
+        DESIRED_VELOCITY: conv.desired_velocity_to_msg(np.array([0.08, 0.02]), np.array([0.01, -0.03]), stamp_ns,
+                                                       frame_id=topics.BASE_FRAME),
+    }
+
+
+def _restamp(msg: Any, stamp_ns: int) -> Any:
+    out = deepcopy(msg)
+    out.header.stamp = conv.ns_to_stamp(stamp_ns)
+    return out
+
+
+def bad_messages(topic: str, good: Any, *, past_ns: int, future_ns: int) -> dict[str, Any]:
+    """The faults of `topic`, each a corrupted copy of `good`: {fault name: message}."""
+    faults: dict[str, Any] = {"past stamp": _restamp(good, past_ns), "far-future stamp": _restamp(good, future_ns)}
+
+    def variant(mutate: Callable[[Any], None]) -> Any:
+        msg = deepcopy(good)
+        mutate(msg)
+        return msg
+
+    if topic == "/odom":
+        faults["nan"] = variant(lambda m: setattr(m.pose.pose.position, "x", math.nan))
+        faults["inf"] = variant(lambda m: setattr(m.twist.twist.angular, "z", math.inf))
+        faults["unknown frame (no names in Odometry)"] = variant(lambda m: setattr(m, "child_frame_id", "gripper"))
+        faults["degenerate quaternion (no arrays in Odometry)"] = variant(
+            lambda m: setattr(m.pose.pose.orientation, "w", 0.0) or setattr(m.pose.pose.orientation, "z", 0.0))
+    elif topic == "/joint_states":
+        faults["nan"] = variant(lambda m: setattr(m, "position", [*m.position[:4], math.nan]))
+        faults["inf"] = variant(lambda m: setattr(m, "velocity", [math.inf, *m.velocity[1:]]))
+        faults["wrong length"] = variant(lambda m: setattr(m, "position", list(m.position[:4])))
+        faults["unknown joint"] = variant(lambda m: setattr(m, "name", [*m.name[:4], "gripper"]))
+    elif topic in ("/mm/reference/platform", DESIRED_VELOCITY):
+        faults["nan"] = variant(lambda m: setattr(m.points[0].velocities[0].linear, "x", math.nan))
+        faults["inf"] = variant(lambda m: setattr(m.points[0].accelerations[0].angular, "z", -math.inf))
+        faults["wrong length"] = variant(lambda m: setattr(m.points[0], "accelerations", []))
+        faults["unknown joint"] = variant(lambda m: setattr(m, "joint_names", ["base"]))
+    elif topic == "/mm/reference/arm":
+        faults["nan"] = variant(lambda m: setattr(m.points[0], "positions", [math.nan, *m.points[0].positions[1:]]))
+        faults["inf"] = variant(lambda m: setattr(m.points[0], "accelerations",
+                                                  [*m.points[0].accelerations[:2], math.inf]))
+        faults["wrong length"] = variant(lambda m: setattr(m.points[0], "velocities", list(m.points[0].velocities[:2])))
+        faults["unknown joint"] = variant(lambda m: setattr(m, "joint_names", ["q1", "q2", "gripper"]))
+    else:
+        raise KeyError(topic)
+    return faults
+
+
+# ----------------------------------------------------------------------------- control nodes
+
+
+@pytest.fixture(scope="module")
+def control() -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str]]]]:
+    domain = _domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    procs = {}
+    for name, remaps in NODES.items():
+        args = [_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
+        for r in remaps:
+            args += ["-p", r]
+        procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    peer = Peer(domain, TYPES, OUTPUTS)
+    try:
+        yield peer, procs
+    finally:
+        peer.close()
+        outputs = _stop(procs)
+        for name, proc in procs.items():
+            assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"
+            assert "Traceback" not in outputs[name], outputs[name]
+
+
+def test_every_malformed_input_of_every_controller_is_rejected_counted_and_survived(control) -> None:  # noqa: ANN001
+    peer, procs = control
+    p = peer
+    # /clock: the generator's subscription and the time source of each of the four nodes
+    p.spin_until(lambda: all(p.pub[t].get_subscription_count() >= 1 for t in TYPES)
+                 and p.pub["/clock"].get_subscription_count() >= 5
+                 and all(p.node.count_publishers(t) >= 1 for t in ("/mm/platform/wheel_effort",
+                                                                   "/mm/arm/joint_effort", "/ct/wheel_effort")),
+                 "discovery")
+    t0 = 7 * SEC
+    p.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(t0)))  # the nodes' sim time: the far-future reference
+    p.spin_until(lambda: t0 in p.stamps("/gen/platform"), "references at t0")
+    effort_topics = ("/mm/platform/wheel_effort", "/mm/arm/joint_effort", "/ct/wheel_effort")
+
+    def tick(stamp_ns: int) -> None:
+        for topic, msg in good_messages(stamp_ns).items():
+            p.pub[topic].publish(msg)
+        p.spin_until(lambda: all(stamp_ns in p.stamps(t) for t in effort_topics), f"every effort at {stamp_ns} ns")
+
+    tick(t0)
+    p.spin_until(lambda: all(p.counter(n, "ticks") >= 1 for n in INPUTS), "first diagnostics")
+    before = {(n, t): p.counter(n, f"rejected.{t}") for n, ts in INPUTS.items() for t in ts}
+    future_before = {n: p.counter(n, "rejected_future_stamp") for n in INPUTS}
+    t1 = t0 + DT
+    good = good_messages(t1)
+    sent: dict[str, int] = {}
+    for topic in INPUTS["arm_controller"] + ["/mm/reference/platform"]:
+        faults = bad_messages(topic, good[topic], past_ns=t0, future_ns=t0 + FAR_FUTURE_NS)
+        for msg in faults.values():
+            p.pub[topic].publish(msg)
+        sent[topic] = len(faults)
+        p.executor.spin_once(timeout_sec=0.01)
+
+    def all_counted() -> bool:
+        return all(p.counter(n, f"rejected.{t}") >= before[n, t] + sent[t] for n, ts in INPUTS.items() for t in ts)
+
+    p.spin_until(all_counted, "every fault counted as rejected")
+    for (n, t), count in before.items():
+        assert p.counter(n, f"rejected.{t}") == count + sent[t], (n, t)  # each fault exactly once
+    for n, topics_of_node in INPUTS.items():
+        assert p.counter(n, "rejected_future_stamp") == future_before[n] + len(topics_of_node), n
+    tick(t1)  # every controller survived and computes the next good tick
+    for topic in effort_topics:
+        assert p.stamps(topic) == {t0, t1}, topic  # nothing published for a rejected input
+    for topic in OUTPUTS:
+        for msg in p.received[topic]:
+            assert all(math.isfinite(v) for v in numbers(msg)), (topic, msg)
+    assert not {"nan", "inf", "-inf"} & {v.lower() for v in p.diagnostic_values_seen}
+    assert all(proc.poll() is None for proc in procs.values())
+
+
+def test_the_trajectory_generator_rejects_clock_from_the_past_and_far_future(control) -> None:  # noqa: ANN001
+    peer, procs = control
+    p = peer
+    p.spin_until(lambda: p.pub["/clock"].get_subscription_count() >= 1
+                 and p.node.count_publishers("/gen/platform") >= 1, "discovery")
+    t0 = 7 * SEC + SEC // 2  # within MAX_FUTURE_NS of the previous test's /clock
+    p.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(t0)))
+    p.spin_until(lambda: t0 in p.stamps("/gen/platform"), "references at t0")
+    rejected = p.counter("trajectory_generator", "rejected./clock")
+    future = p.counter("trajectory_generator", "rejected_future_stamp")
+    for stamp in (t0 - SEC, t0, t0 + FAR_FUTURE_NS):  # past, repeated, far future
+        p.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(stamp)))
+    p.spin_until(lambda: p.counter("trajectory_generator", "rejected./clock") >= rejected + 3, "clock rejections")
+    assert p.counter("trajectory_generator", "rejected_future_stamp") == future + 1
+    t1 = t0 + DT
+    p.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(t1)))  # still tracking: the far-future clock was ignored
+    p.spin_until(lambda: t1 in p.stamps("/gen/platform"), "references after the faults")
+    assert t0 + FAR_FUTURE_NS not in p.stamps("/gen/platform")
+    for topic in ("/gen/platform", "/gen/arm"):
+        for msg in p.received[topic]:
+            assert all(math.isfinite(v) for v in numbers(msg)), topic
+    assert procs["trajectory_generator"].poll() is None
+
+
+# ------------------------------------------------------------------------------------- bridge
+
+
+def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_bridge() -> None:
+    domain = _domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    params = {"plant": "model", "hardware": "ideal", "mode": "lockstep", "lockstep_timeout_s": 0.05,
+              "duration_s": 60.0, "diagnostics_period_ticks": 1}
+    args = [sys.executable, "-m", "mm_sim.nodes.bridge", "--ros-args"]
+    for key, value in params.items():
+        args += ["-p", f"{key}:={value}"]
+    proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    wheel, arm = topics.WHEEL_EFFORT.name, topics.ARM_EFFORT.name
+    peer = Peer(domain, {wheel: JointState, arm: JointState},
+                {"/joint_states": JointState, "/odom": Odometry, "/ground_truth/odom": Odometry,
+                 "/ground_truth/joint_states": JointState})
+    p = peer
+    try:
+        p.spin_until(lambda: len(p.received["/joint_states"]) >= 5 and "bridge" in p.diagnostics, "bridge ticking")
+        names = {wheel: list(topics.WHEEL_JOINTS), arm: list(topics.ARM_JOINTS)}
+        before = {t: p.counter("bridge", f"rejected.{t}") for t in names}
+        reasons_before = {r: p.counter("bridge", f"rejected.{r}") for r in ("names", "length", "non_finite", "stamp")}
+        t_k = conv.stamp_to_ns(p.received["/joint_states"][-1].header.stamp)
+        sent = {}
+        for topic, joint_names in names.items():
+            good = JointState(name=joint_names, effort=[0.0] * len(joint_names))
+            good.header.stamp = conv.ns_to_stamp(t_k)
+            faults = {
+                "nan": JointState(name=joint_names, effort=[math.nan, *([0.0] * (len(joint_names) - 1))]),
+                "inf": JointState(name=joint_names, effort=[*([0.0] * (len(joint_names) - 1)), math.inf]),
+                "wrong length": JointState(name=joint_names, effort=[0.0] * (len(joint_names) + 1)),
+                "unknown joint": JointState(name=[*joint_names[:-1], "gripper"], effort=[0.0] * len(joint_names)),
+                "past stamp": _restamp(good, t_k - 3 * DT),
+                "far-future stamp": _restamp(good, t_k + FAR_FUTURE_NS),
+            }
+            for msg in faults.values():
+                if msg is not faults["past stamp"] and msg is not faults["far-future stamp"]:
+                    msg.header.stamp = conv.ns_to_stamp(t_k)
+                p.pub[topic].publish(msg)
+            sent[topic] = len(faults)
+        p.spin_until(lambda: all(p.counter("bridge", f"rejected.{t}") >= before[t] + sent[t] for t in names),
+                     "every fault counted")
+        for topic in names:
+            assert p.counter("bridge", f"rejected.{topic}") == before[topic] + sent[topic], topic
+        # per reason, over both topics: 1 NaN + 1 inf, 1 wrong length, 1 unknown name, 2 stamps per topic
+        expected = {"non_finite": 4, "length": 2, "names": 2, "stamp": 4}
+        for reason, n in expected.items():
+            assert p.counter("bridge", f"rejected.{reason}") == reasons_before[reason] + n, reason
+        ticks = len(p.received["/joint_states"])
+        p.spin_until(lambda: len(p.received["/joint_states"]) > ticks + 3, "ticks after the faults")
+        assert proc.poll() is None, proc.communicate()[0]
+        for topic in ("/joint_states", "/odom", "/ground_truth/odom", "/ground_truth/joint_states"):
+            for msg in p.received[topic]:
+                assert all(math.isfinite(v) for v in numbers(msg)), topic
+        # no command was ever accepted: the applied torques stayed zero
+        assert all(not any(m.effort) for m in p.received["/ground_truth/joint_states"])
+    finally:
+        p.close()
+        output = _stop({"bridge": proc})["bridge"]
+    assert proc.returncode == 0, output
+    assert "Traceback" not in output, output
