@@ -27,7 +27,7 @@ def _resolve(arg: str) -> tuple[str, dict[str, Any], Path | None]:
         metrics, bag = analysis.compute_metrics(run), path
     else:
         raise ConfigError("RUN_OR_BAG", arg, "a run directory, a bag directory or a metrics.json file")
-    label = f"{metrics.get('controller', '?')}:{path.name if path.is_dir() else path.parent.name}"
+    label = path.name if path.is_dir() else path.parent.name
     return label, metrics, bag if bag is not None and (bag / "metadata.yaml").is_file() else None
 
 
