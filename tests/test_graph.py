@@ -119,7 +119,11 @@ def test_a_killed_recorder_is_reported_and_its_bag_recovered(tmp_path: Path) -> 
     killer.start()
     result = execute(prepared)
     killer.join()
-    assert any(f.startswith("node recorder died") for f in result.failures), result.failures
+    assert any(f.startswith("node recorder died with exit code -9") for f in result.failures), result.failures
+    # no other process hangs: each exits 0 on the SIGINT that ends the run, in bounded time
+    assert {n: c for n, c in result.exit_codes.items() if n != "recorder"} == dict.fromkeys(
+        set(result.exit_codes) - {"recorder"}, 0), result.exit_codes
+    assert result.wall_s < 150.0
     assert any("recovered" in f for f in result.failures), result.failures
     counts = bag_info(result.out / "bag").counts
     assert 0 < counts[T.CLOCK.name] < 3000  # what reached complete chunks, not the whole run

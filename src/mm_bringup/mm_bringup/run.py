@@ -25,6 +25,7 @@ import json
 import math
 import os
 import random
+import signal
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -267,7 +268,8 @@ def execute(run: PreparedRun) -> RunResult:
                 topics = per_tick_topics(run.options.controller, realtime=run.options.realtime)
                 supervisor.spin_until(lambda: all(supervisor.recorded(t) >= ticks for t in topics), timeout_s=10.0)
         for node in died:
-            failures.append(f"node {node.spec.name} died with exit code {node.returncode}; "
+            how = f" (killed by {signal.Signals(-node.returncode).name})" if (node.returncode or 0) < 0 else ""
+            failures.append(f"node {node.spec.name} died with exit code {node.returncode}{how}; "
                             f"last lines of {node.log_path}:\n{node.tail()}")
     except KeyboardInterrupt:
         failures.append("interrupted by the user")
@@ -291,7 +293,8 @@ def execute(run: PreparedRun) -> RunResult:
         result.metrics = analyse_bag(bag_dir, run.out, info=run.info)
         result.metrics["wall_s"] = result.wall_s
         analysis.write_metrics(result.metrics, run.out / "metrics.json")
-        failures.extend(check_counts(bag_dir, run.options.controller, realtime=run.options.realtime))
+    # Checked with or without analysis: a bag missing ticks must never pass as a clean run.
+    failures.extend(check_counts(bag_dir, run.options.controller, realtime=run.options.realtime))
     return result
 
 

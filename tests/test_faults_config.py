@@ -1,0 +1,137 @@
+"""Fault matrix 4 (issue 6): bad configuration. `mm run` exits with status 2 before starting any node
+(the run directory is never created), and the message names the file, the field, the value and the
+allowed range. Files: a gains file (``--gains``), a hardware file (``--hardware FILE``), a trajectory
+file (``--trajectory FILE``)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from mm_bringup.run import RunOptions, main_run
+from mm_control.gains import default_gains_path
+
+TRAJECTORIES = Path(__file__).resolve().parents[1] / "src" / "mm_control" / "mm_control" / "trajectories"
+
+
+def _gains(tmp: Path, edit) -> Path:  # noqa: ANN001 - edit: Callable[[dict], None]
+    doc = yaml.safe_load(default_gains_path().read_text(encoding="utf-8"))
+    edit(doc)
+    path = tmp / "gains.yaml"
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return path
+
+
+def _pc(doc: dict) -> dict:
+    return doc["platform_controller"]["ros__parameters"]
+
+
+def _trajectory(tmp: Path, edit) -> Path:  # noqa: ANN001
+    doc = yaml.safe_load((TRAJECTORIES / "circle.yaml").read_text(encoding="utf-8"))
+    edit(doc)
+    path = tmp / "trajectory.yaml"
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return path
+
+
+def _missing_kx(doc: dict) -> None:
+    del _pc(doc)["kx"]
+
+
+def _mistyped_kx(doc: dict) -> None:
+    _pc(doc)["kxx"] = _pc(doc).pop("kx")
+
+
+def _negative_k1(doc: dict) -> None:
+    _pc(doc)["k1"] = -6.5
+
+
+def _indefinite_K_dv(doc: dict) -> None:
+    _pc(doc)["K_dv"] = [[1.0, 2.0], [2.0, 1.0]]  # symmetric, eigenvalues 3 and -1
+
+
+def _not_c2(doc: dict) -> None:
+    # a cubic smoothstep is C1 only: the arm reference needs the EE target's second derivative
+    doc["end_effector"]["z"].append({"step": {"t0": 5.0, "t1": 10.0, "delta": 0.05, "order": 3}})
+
+
+def _out_of_reach(doc: dict) -> None:
+    doc["end_effector"]["radius"] = [{"poly": [0.6]}]  # the arm reaches 0.08-0.32 m from joint 2
+
+
+GAINS_CASES = {
+    "missing key": (_missing_kx, ["platform_controller.kx", "None", "missing"]),
+    "mistyped key": (_mistyped_kx, ["platform_controller.kxx", "1.5", "did you mean 'kx'"]),
+    "negative gain": (_negative_k1, ["k1", "-6.5", "> 0"]),
+    "non-PD matrix": (_indefinite_K_dv, ["K_dv", "[[1.0, 2.0], [2.0, 1.0]]", "positive definite",
+                                         "smallest eigenvalue is -1"]),
+}
+TRAJECTORY_CASES = {
+    "not C2": (_not_c2, ["end_effector.z[2].step.order", "3", ">= 5", "C2"]),
+    "out of reach": (_out_of_reach, ["end_effector", "reach", "[0.0800, 0.3200] m"]),
+}
+
+
+def _expect_exit_2(options: RunOptions, out: Path, needles: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main_run(options) == 2
+    err = capsys.readouterr().err
+    for needle in needles:
+        assert needle in err, (needle, err)
+    assert not out.exists()  # nothing was started: the run directory is written by execute()
+
+
+@pytest.mark.parametrize("case", GAINS_CASES)
+def test_a_bad_gains_file_exits_2_naming_file_field_value_and_range(
+        case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    edit, needles = GAINS_CASES[case]
+    path = _gains(tmp_path, edit)
+    out = tmp_path / "never"
+    _expect_exit_2(RunOptions(gains=path, out=out, progress=False), out, [str(path), *needles], capsys)
+
+
+@pytest.mark.parametrize("case", TRAJECTORY_CASES)
+def test_a_bad_trajectory_file_exits_2_naming_file_field_value_and_range(
+        case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    edit, needles = TRAJECTORY_CASES[case]
+    path = _trajectory(tmp_path, edit)
+    out = tmp_path / "never"
+    _expect_exit_2(RunOptions(trajectory=str(path), out=out, progress=False), out, [str(path), *needles], capsys)
+
+
+@pytest.mark.parametrize(("section", "key", "value", "needles"), [
+    ("link", "comand_loss", 0.2, ["link.comand_loss", "0.2", "command_loss"]),  # mistyped key
+    ("link", "command_loss", 1.5, ["link.command_loss", "1.5"]),  # out of range
+])
+def test_a_bad_hardware_file_exits_2_naming_file_field_value_and_range(
+        section: str, key: str, value: float, needles: list[str], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "hardware.yaml"
+    path.write_text(yaml.safe_dump({"extends": "paper", section: {key: value}}), encoding="utf-8")
+    out = tmp_path / "never"
+    _expect_exit_2(RunOptions(hardware=str(path), out=out, progress=False), out, [str(path), *needles], capsys)
+
+
+def test_the_mm_command_exits_2_on_a_bad_gains_file_before_starting_any_node(tmp_path: Path) -> None:
+    path = _gains(tmp_path, _negative_k1)
+    out = tmp_path / "never"
+    mm = Path(sys.executable).with_name("mm")
+    proc = subprocess.run([str(mm), "run", "--gains", str(path), "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, timeout=120, env=dict(os.environ))
+    assert proc.returncode == 2, proc.stderr
+    assert str(path) in proc.stderr and "k1 = -6.5" in proc.stderr and "> 0" in proc.stderr
+    assert not out.exists()
+
+
+def test_a_valid_gains_file_reaches_the_controllers_parameters(tmp_path: Path) -> None:
+    from mm_bringup.run import prepare  # noqa: PLC0415
+
+    path = _gains(tmp_path, lambda doc: _pc(doc).update(kx=2.5))
+    run = prepare(RunOptions(gains=path, out=tmp_path / "run", progress=False))
+    assert run.node_parameters["platform_controller"]["kx"] == 2.5
+    assert run.node_parameters["arm_controller"]["K_dr"] == [0.5, 0.1, 0.1]
+    assert run.info["gains"] == str(path)

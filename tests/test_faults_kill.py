@@ -1,0 +1,152 @@
+"""Fault matrix 1 (issue 6): SIGKILL each node of the graph in turn, mid-run, on its own domain.
+
+The policy (mm_bringup.run, "death policy"): any node's death ends the run with status 1 and a
+message naming the node, its exit code and the tail of its log; no other process may hang (each
+exits 0 on the SIGINT that ends the run). When a controller or the trajectory generator dies, the
+run goes on for the bridge's ``lockstep_timeout_s`` + DEATH_GRACE_S of wall time, so the bag shows
+the bridge's watchdog zeroing the missing torques on the first tick without a command; a dead
+bridge stops the run at once. The killed recorder (its bag recovered up to the last complete chunk)
+is tested in tests/test_graph.py.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+
+from mm_bringup.graph import Controller
+from mm_bringup.run import RunOptions, main_run
+from mm_description import topics as T
+
+DT_NS = 2_000_000  # 500 Hz
+#: A generous bound on the wall time of a killed run (start-up, 1 s of sim at ~0.3x, grace, stop): no hang.
+NO_HANG_S = 150.0
+
+
+def _domain() -> int:
+    return random.SystemRandom().randint(120, 232)
+
+
+def _pid_of(name: str, out: Path) -> int | None:
+    """The pid of node `name` of the run writing into `out` (its params file is in its command line)."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().decode(errors="ignore").split("\0")
+        except OSError:
+            continue
+        if f"__node:={name}" in argv and str(out / "params.yaml") in argv:
+            return int(entry.name)
+    return None
+
+
+def kill_when_running(name: str, out: Path, *, bag_bytes: int = 300_000) -> threading.Thread:
+    """A thread that SIGKILLs node `name` once the run's bag holds `bag_bytes` (the run is ticking)."""
+    def kill() -> None:
+        deadline = time.monotonic() + NO_HANG_S
+        mcap = out / "bag" / "bag_0.mcap"
+        while time.monotonic() < deadline:
+            if mcap.exists() and mcap.stat().st_size > bag_bytes:
+                pid = _pid_of(name, out)
+                if pid is not None:
+                    os.kill(pid, signal.SIGKILL)
+                    return
+            time.sleep(0.05)
+
+    thread = threading.Thread(target=kill, daemon=True)
+    thread.start()
+    return thread
+
+
+def _efforts(bag: Path) -> tuple[dict[int, list[float]], dict[str, list[int]]]:
+    """(applied effort [N m] by stamp from /ground_truth/joint_states, command stamps by effort topic)."""
+    applied: dict[int, list[float]] = {}
+    commands: dict[str, list[int]] = {T.WHEEL_EFFORT.name: [], T.ARM_EFFORT.name: []}
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic in (T.GROUND_TRUTH_JOINT_STATES.name, *commands)]
+        for conn, _t, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if conn.topic == T.GROUND_TRUTH_JOINT_STATES.name:
+                applied[stamp] = [float(v) for v in msg.effort]
+            else:
+                commands[conn.topic].append(stamp)
+    return applied, commands
+
+
+# (killed node, controller, sides whose torque the bridge must zero: indices in WHEEL_JOINTS + ARM_JOINTS)
+WHEELS, ARM = [0, 1], [2, 3, 4]
+CASES = [
+    ("platform_controller", Controller.DECENTRALIZED, WHEELS + ARM),  # the arm law needs V_des too
+    ("arm_controller", Controller.DECENTRALIZED, ARM),
+    ("trajectory_generator", Controller.DECENTRALIZED, WHEELS + ARM),
+    ("computed_torque_controller", Controller.COMPUTED_TORQUE, WHEELS + ARM),
+]
+
+
+@pytest.mark.parametrize(("victim", "controller", "zeroed"), CASES, ids=[c[0] for c in CASES])
+def test_a_killed_controller_ends_the_run_after_the_watchdog_zeroed_its_torques(
+        victim: str, controller: Controller, zeroed: list[int], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / victim
+    options = RunOptions(controller=controller, duration_s=6.0, out=out, domain_id=_domain(), progress=False,
+                         hardware="ideal", analyse=False)
+    killer = kill_when_running(victim, out)
+    start = time.monotonic()
+    code = main_run(options)
+    wall = time.monotonic() - start
+    killer.join(timeout=5)
+    text = capsys.readouterr().out
+    assert code == 1
+    assert f"FAILED: node {victim} died with exit code -9" in text, text
+    assert wall < NO_HANG_S
+    assert json_exit_codes(text) == {}  # every other node exited 0 on the SIGINT that ended the run
+    applied, commands = _efforts(out / "bag")
+    assert applied, "the bag holds no /ground_truth/joint_states"
+    # The watchdog, per dead side: the tick after its last recorded command applies that command, every
+    # later tick applies zero torque there.
+    for topic, joints in ((T.WHEEL_EFFORT.name, WHEELS), (T.ARM_EFFORT.name, ARM)):
+        if not set(joints) <= set(zeroed):
+            continue
+        last = max(commands[topic])
+        assert any(applied[last + DT_NS][i] != 0.0 for i in joints), topic
+        after = [s for s in sorted(applied) if s > last + DT_NS]
+        assert after, f"the run stopped before the bridge's watchdog acted on {topic}"
+        for stamp in after:
+            assert all(applied[stamp][i] == 0.0 for i in joints), (topic, stamp, applied[stamp])
+    if zeroed == ARM:  # the surviving platform controller's wheel torques still reach the motors
+        last = max(commands[T.ARM_EFFORT.name])
+        assert any(applied[s][0] != 0.0 for s in applied if s > last + DT_NS)
+
+def json_exit_codes(summary: str) -> dict[str, str]:
+    """Nodes other than the killed one that the summary reports as exiting non-zero."""
+    bad = {}
+    for line in summary.splitlines():
+        if line.startswith("FAILED: node ") and " exited with code " in line:
+            bad[line.split()[2]] = line
+    return bad
+
+
+def test_a_killed_bridge_ends_the_run_at_once_and_the_bag_is_still_analysed(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "bridge"
+    options = RunOptions(duration_s=6.0, out=out, domain_id=_domain(), progress=False, hardware="ideal")
+    killer = kill_when_running("bridge", out)
+    start = time.monotonic()
+    code = main_run(options)
+    wall = time.monotonic() - start
+    killer.join(timeout=5)
+    text = capsys.readouterr().out
+    assert code == 1
+    assert "FAILED: node bridge died with exit code -9" in text, text
+    assert json_exit_codes(text) == {}
+    assert wall < NO_HANG_S
+    assert (out / "metrics.json").exists()  # the recorder finalized the bag; it was analysed

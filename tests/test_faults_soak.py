@@ -1,0 +1,105 @@
+"""Fault matrix 6 (issue 6): soak. A long lockstep run keeps every process's resident memory flat.
+
+The run follows the circle trajectory (periodic: 60 s lap, its arm motion repeats every 60 s) for
+``MM_SOAK_S`` seconds of sim time: 20 s by default, the CI soak (about a minute of wall time here:
+the graph runs at ~0.3-0.5x real time on 2 cores). The issue's full hour is run by hand with
+``MM_SOAK_S=3600 ./mm.sh test tests/test_faults_soak.py`` (some hours of wall time, a bag of a few
+GB in the pytest temporary directory).
+
+Every ``SAMPLE_S`` seconds of wall time a thread reads VmRSS from /proc of every node process of the
+run and of this process (the `mm run` supervisor lives here). After a warm-up (the first third of
+the samples: imports, first allocations, DDS discovery, the first MCAP chunks), each process's RSS
+may grow by at most GROWTH_BOUND_KB over the rest of the run.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import yaml
+
+from mm_bringup.run import RunOptions, execute, prepare
+
+SOAK_S = float(os.environ.get("MM_SOAK_S", "20"))
+SAMPLE_S = 2.0
+#: The stated bound: RSS growth after warm-up, per process [kB]. A leak of 100 bytes per tick at
+#: 500 Hz is 1 MB per 20 s, 180 MB per hour.
+GROWTH_BOUND_KB = 8 * 1024
+TRAJECTORIES = Path(__file__).resolve().parents[1] / "src" / "mm_control" / "mm_control" / "trajectories"
+
+
+def rss_kb(pid: int) -> int | None:
+    """VmRSS of `pid` [kB], None once it has exited."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def node_pids(out: Path) -> dict[str, int]:
+    """{node name: pid} of the run writing into `out` (its params file is in each command line)."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().decode(errors="ignore").split("\0")
+        except OSError:
+            continue
+        if str(out / "params.yaml") in argv:
+            names = [a.split(":=", 1)[1] for a in argv if a.startswith("__node:=")]
+            if names:
+                found[names[0]] = int(entry.name)
+    return found
+
+
+def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(tmp_path: Path) -> None:
+    doc = yaml.safe_load((TRAJECTORIES / "circle.yaml").read_text(encoding="utf-8"))
+    doc["duration"] = SOAK_S
+    trajectory = tmp_path / "soak.yaml"
+    trajectory.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    out = tmp_path / "soak"
+    samples: dict[str, list[int]] = defaultdict(list)
+    done = threading.Event()
+
+    def sample() -> None:
+        pids: dict[str, int] = {}
+        while not done.wait(SAMPLE_S):
+            if len(pids) < 5:
+                pids = node_pids(out)  # the decentralized graph: 5 node processes
+            if len(pids) < 5:
+                continue
+            for name, pid in [*pids.items(), ("supervisor", os.getpid())]:
+                kb = rss_kb(pid)
+                if kb is not None:
+                    samples[name].append(kb)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    try:
+        result = execute(prepare(RunOptions(trajectory=str(trajectory), duration_s=SOAK_S, out=out, progress=False,
+                                            domain_id=random.SystemRandom().randint(120, 232), analyse=False)))
+    finally:
+        done.set()
+        sampler.join()
+    assert set(result.exit_codes.values()) == {0}, result.failures
+    assert not any(" died " in f for f in result.failures), result.failures
+    assert set(samples) == {"bridge", "trajectory_generator", "platform_controller", "arm_controller", "recorder",
+                            "supervisor"}
+    report = {}
+    for name, series in samples.items():
+        assert len(series) >= 6, (name, series)  # enough samples after the warm-up to mean something
+        warm = series[len(series) // 3]
+        growth = max(series[len(series) // 3:]) - warm
+        report[name] = (warm, growth)
+    print("RSS after warm-up [kB] and growth [kB]:", report)
+    for name, (_warm, growth) in report.items():
+        assert growth <= GROWTH_BOUND_KB, (name, report)
