@@ -27,9 +27,10 @@ from mm_bringup.run import RunOptions, execute, prepare
 
 SOAK_S = float(os.environ.get("MM_SOAK_S", "20"))
 SAMPLE_S = 2.0
-#: The stated bound: RSS growth after warm-up, per process [kB]. A leak of 100 bytes per tick at
-#: 500 Hz is 1 MB per 20 s, 180 MB per hour.
-GROWTH_BOUND_KB = 8 * 1024
+#: The stated bound: RSS growth after warm-up, per process [kB]. Over the CI soak's ~13 s of sim after
+#: the warm-up it catches a leak of about 300 bytes per tick (500 Hz); over the hour, one of 1 byte per tick.
+#: Measured here over 20 s: recorder +436 kB, every other process <= 32 kB.
+GROWTH_BOUND_KB = 2 * 1024
 TRAJECTORIES = Path(__file__).resolve().parents[1] / "src" / "mm_control" / "mm_control" / "trajectories"
 
 
