@@ -103,16 +103,14 @@ def _interfaces() -> list[str]:
     return names
 
 
-def _run_with_probe(tmp: Path, probe) -> RunResult:  # noqa: ANN001 - probe: Callable[[dict[str, int]], None]
+def _run_with_probe(tmp: Path, domain: int, probe) -> RunResult:  # noqa: ANN001 - probe(pids) -> bool: done
     out = tmp / "run"
-    domain = random.SystemRandom().randint(120, 232)
     done = threading.Event()
 
     def watch() -> None:
         while not done.wait(0.5):
             pids = node_pids(out)
-            if set(pids) >= NODES and (out / "bag" / "bag_0.mcap").exists():
-                probe(pids)
+            if set(pids) >= NODES and (out / "bag" / "bag_0.mcap").exists() and probe(pids):
                 return
 
     thread = threading.Thread(target=watch, daemon=True)
@@ -127,16 +125,20 @@ def _run_with_probe(tmp: Path, probe) -> RunResult:  # noqa: ANN001 - probe: Cal
 
 def test_no_node_has_a_socket_that_talks_to_a_non_loopback_peer(tmp_path: Path) -> None:
     seen: dict[str, list[tuple[str, tuple[str, int], tuple[str, int]]]] = {}
-
-    def probe(pids: dict[str, int]) -> None:
-        table = sockets_by_inode()
-        for name, pid in pids.items():
-            seen[name] = [table[i] for i in socket_inodes(pid) if i in table]
-
-    result = _run_with_probe(tmp_path, probe)
-    assert set(seen) >= NODES, "the run ended before its sockets could be inspected"
-    domain = int(result.out.joinpath("run.json").read_text().split('"domain_id":')[1].split("}")[0])
+    domain = random.SystemRandom().randint(120, 232)
     first, last = 7400 + 250 * domain, 7400 + 250 * domain + 249
+
+    def probe(pids: dict[str, int]) -> bool:
+        """Snapshot every node's sockets; done once each node has its DDS participant up."""
+        table = sockets_by_inode()
+        snapshot = {name: [table[i] for i in socket_inodes(pid) if i in table] for name, pid in pids.items()}
+        if all(any(first <= port <= last for _p, (_ip, port), _r in socks) for socks in snapshot.values()):
+            seen.update(snapshot)
+            return True
+        return False
+
+    _run_with_probe(tmp_path, domain, probe)
+    assert set(seen) >= NODES, "the run ended before every node's sockets could be inspected"
     for name, socks in seen.items():
         assert socks, name
         assert not [s for s in socks if s[0].startswith("tcp")], (name, socks)

@@ -177,7 +177,7 @@ class SyncedNode(MmNode):
         if last is not None and stamp_ns <= last:
             self.reject(self.topic_of[name], f"stamp {stamp_ns} ns is not after the last tick {last} ns")
             return
-        if (last is None or stamp_ns > last + MAX_FUTURE_NS) and self._in_future(stamp_ns):
+        if (last is None or stamp_ns > last + MAX_FUTURE_NS) and self._in_future(stamp_ns, last):
             self.counters["rejected_future_stamp"] += 1
             self.reject(self.topic_of[name], f"stamp {stamp_ns} ns lies more than {MAX_FUTURE_NS} ns after /clock")
             return
@@ -189,12 +189,14 @@ class SyncedNode(MmNode):
         if ready is not None:
             self.tick(stamp_ns, ready)
 
-    def _in_future(self, stamp_ns: int) -> bool:
-        """Whether `stamp_ns` lies more than MAX_FUTURE_NS after the node's clock (/clock; 0: none yet, no check).
+    def _in_future(self, stamp_ns: int, last_tick_ns: int | None) -> bool:
+        """Whether `stamp_ns` lies more than MAX_FUTURE_NS after the node's clock (/clock), or, before any
+        /clock arrived, after the last completed tick (neither yet: no check).
 
         Only asked when the stamp is far from the last tick, so a normal tick never reads the clock."""
         now_ns = self.get_clock().now().nanoseconds
-        return now_ns > 0 and stamp_ns > now_ns + MAX_FUTURE_NS
+        reference = now_ns if now_ns > 0 else last_tick_ns
+        return reference is not None and stamp_ns > reference + MAX_FUTURE_NS
 
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
         """Compute and publish the commands of tick `stamp_ns` from the converted `inputs`."""
