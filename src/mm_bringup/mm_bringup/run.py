@@ -128,6 +128,7 @@ def prepare(options: RunOptions) -> PreparedRun:
     params["bridge"].update({
         "plant": options.plant, "seed": int(options.seed),
         "mode": "realtime" if options.realtime else "lockstep", "duration_s": duration,
+        "wait_for_graph": True, "wait_for_recorder": True,
         "control_rate_hz": rate, "q0": [float(v) for v in q0],
         "K_dr": [float(v) for v in np.diag(gains.arm.K_dr)],
     })

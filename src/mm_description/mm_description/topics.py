@@ -49,15 +49,16 @@ class Topic:
     :class:`Durability`.
 
     The per-tick topics are TRANSIENT_LOCAL on both sides: a writer that sees its reader matched
-    does not mean the reader has matched the writer yet, so the first tick of a lockstep run could
-    otherwise be lost (seen here: 1 run in 3). With transient-local history the reader gets it on
-    matching. Volatile subscribers (``ros2 topic echo``, rclpy's /clock listener) still match.
+    does not mean the reader has matched the writer yet, so the first ticks of a lockstep run could
+    otherwise be lost (seen here: 1 run in 3, and up to 460 ticks when a reader matched seconds
+    late). With transient-local history of `depth` = 500 ticks (1 s at 500 Hz) the reader gets
+    them on matching. Volatile subscribers (``ros2 topic echo``, rclpy's /clock listener) still match.
     """
 
     name: str
     type: str
     publisher: str
-    depth: int = 10
+    depth: int = 500
     durability: Durability = Durability.TRANSIENT_LOCAL
 
 

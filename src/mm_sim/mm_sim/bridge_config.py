@@ -57,6 +57,8 @@ PARAMETERS: dict[str, Spec] = {
     "K_dr": Spec("diagonal of the arm law's K_dr, for the control-rate check only [N m s/rad]"),
     "wait_for_graph": Spec("before the first tick, wait until both effort topics have a publisher and "
                            "joint_states and odom have a subscriber"),
+    "wait_for_recorder": Spec("with wait_for_graph: also wait until both ground-truth topics (whose only subscriber "
+                              "is the recorder) have a subscriber, so a recorded run starts with its first tick"),
     "diagnostics_period_ticks": Spec("publish /diagnostics every this many ticks [-]", 1, 1e9),
     "publish_robot_description": Spec("publish the URDF on robot_description_topic (transient local)"),
     "joint_states_topic": Spec("sensor_msgs/JointState out: wheels (encoders) and arm (servos)"),
@@ -88,6 +90,7 @@ class BridgeConfig:
     q0: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     K_dr: tuple[float, ...] = K_DR_PAPER
     wait_for_graph: bool = True
+    wait_for_recorder: bool = False
     diagnostics_period_ticks: int = 250
     publish_robot_description: bool = True
     joint_states_topic: str = topics.JOINT_STATES.name

@@ -122,7 +122,9 @@ class Bridge(Node):
     def _graph_ready(self) -> bool:
         c = self.cfg
         return (self.count_publishers(c.wheel_effort_topic) > 0 and self.count_publishers(c.arm_effort_topic) > 0
-                and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0)
+                and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0
+                and (not c.wait_for_recorder or (self.pub_truth.get_subscription_count() > 0
+                                                 and self.pub_truth_joints.get_subscription_count() > 0)))
 
     def _try_start(self) -> None:
         if self._started or (self.cfg.wait_for_graph and not self._graph_ready()):
