@@ -71,6 +71,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return compare_main(args.runs, out=args.out)
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    """`mm bench`: one table of speeds (see mm_bringup.bench)."""
+    from mm_bringup.bench import main_bench
+
+    return main_bench(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -108,6 +115,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     # `mm replay ...` hands its arguments to the replay node untouched (see main()).
     sub.add_parser("replay", help="republish a bag on its topics with /clock (`mm replay --help`)", add_help=False)
+    from mm_bringup.bench import add_arguments as bench_arguments  # noqa: PLC0415 - numpy only
+
+    bench = sub.add_parser("bench", help="speed of physics, in-process loop, graph, laws, analysis, real time")
+    bench_arguments(bench)
+    bench.set_defaults(func=_cmd_bench)
     model = sub.add_parser("model", help="print the robot model (Table I, choices, mass matrix)")
     model.add_argument("--q-r-deg", type=float, nargs=3, default=[45.0, 50.0, 50.0], metavar=("Q1", "Q2", "Q3"),
                        help="arm configuration at which to evaluate the model [deg] (default: 45 50 50)")

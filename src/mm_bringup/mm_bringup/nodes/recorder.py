@@ -62,6 +62,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from mm_bringup.bag import BagWriter, QosProfile
 from mm_bringup.nodes import message_class
+from mm_control.nodes.common import spin
 from mm_description import topics
 from mm_description.errors import ConfigError, MmError
 from mm_description.topics import Durability, Topic
@@ -326,7 +327,7 @@ def main(args: Sequence[str] | None = None) -> int:
     code = 0
     try:
         node = Recorder(parameter_overrides=overrides)
-        rclpy.spin(node)
+        spin(node)  # the C++ EventsExecutor (mm_control.nodes.common.spin)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:

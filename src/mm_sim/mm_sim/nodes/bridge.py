@@ -17,9 +17,11 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -31,10 +33,13 @@ from mm_description.urdf import generate_urdf
 from mm_sim import conversions as conv
 from mm_sim.bridge_config import PARAMETERS, BridgeConfig, Mode
 from mm_sim.config import HardwareConfig, load_hardware_file, load_preset
+from mm_sim.loop_stats import LoopStats
 from mm_sim.rate import control_rate_warning
 from mm_sim.sim import Simulator, make_plant
 
 WHEEL, ARM = "wheel", "arm"
+#: Wall-clock seconds of one EventsExecutor spin slice (rclpy 7.1.6 needs a timeout, see main()).
+SPIN_SLICE_S = 3600.0
 
 
 def _descriptor(name: str, default: Any) -> ParameterDescriptor:
@@ -105,6 +110,10 @@ class Bridge(Node):
             self.counters[f"rejected.{self._topic_of[side]}"] = 0
         self._last_reject_log = -1e9
         self.done = False
+        #: Completed by _finish: ends main()'s spin.
+        self.finished: Future = Future()
+        #: Wall-clock periods of the control loop (both modes), reported in the final /diagnostics.
+        self.loop_stats = LoopStats(cfg.control_dt)
         self._waiting = False
         self._deadline = 0.0
         self._started = False
@@ -137,13 +146,14 @@ class Bridge(Node):
             self._watch_timer = self.create_timer(period, self._check_deadline, clock=steady)
             self._publish_tick()
         else:
-            self._rt_next = time.monotonic()
+            self._rt_next = time.monotonic() + self.cfg.control_dt  # when the first timer tick is due
             self._rt_timer = self.create_timer(self.cfg.control_dt, self._realtime_tick, clock=steady)
 
     # -- one tick -----------------------------------------------------------------------------------------
 
     def _publish_tick(self) -> None:
         """Publish /clock t_k and the state stamped t_k; in lockstep, start waiting for the commands."""
+        self.loop_stats.tick(time.monotonic())
         ob = self.sim.observe()
         t_ns = ob.k * self._dt_ns
         stamp = conv.time_msg(t_ns)
@@ -173,12 +183,13 @@ class Bridge(Node):
         # The state at t_end is not published: every tick that was published got its commands, so
         # each per-tick topic of the run holds exactly duration_ticks messages.
         self._waiting = False
-        self._publish_diagnostics(conv.time_msg(self.sim.k * self._dt_ns))
+        self._publish_diagnostics(conv.time_msg(self.sim.k * self._dt_ns), final=True)
         # Reliable delivery of the last messages before the process exits (bounded wait).
         for pub in (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_truth_joints,
                     self.pub_diag):
             pub.wait_for_all_acked(Duration(seconds=1.0))
         self.done = True
+        self.finished.set_result(True)
 
     def _check_deadline(self) -> None:
         if not self._waiting or self.done or time.monotonic() < self._deadline:
@@ -248,9 +259,13 @@ class Bridge(Node):
         if complete is not None:
             self._advance(complete[WHEEL], complete[ARM])
 
-    def _publish_diagnostics(self, stamp: Any) -> None:
+    def _publish_diagnostics(self, stamp: Any, *, final: bool = False) -> None:
+        """The counters; the last report (`final`) adds the wall-clock loop statistics ``loop.*``
+        (:class:`mm_sim.loop_stats.LoopStats`: achieved rate, jitter p50/p99, missed deadlines)."""
         counters: dict[str, int | float] = dict(self.counters)
         counters.update(self.sim.counters())
+        if final:
+            counters.update(self.loop_stats.summary(missed=self.counters["missed_ticks"]))
         bad = counters["rejected"] + counters["lockstep_timeouts"] + counters["watchdog_trips"]
         self.pub_diag.publish(conv.diagnostics(stamp, self.get_name(), counters, level_ok=bad == 0,
                                                message="ok" if bad == 0 else "commands rejected or missing"))
@@ -267,10 +282,12 @@ def main(args: list[str] | None = None) -> None:
     code = 0
     try:
         node = Bridge()
-        executor = SingleThreadedExecutor()
+        # The C++ EventsExecutor: a fraction of SingleThreadedExecutor's per-callback cost. In rclpy 7.1.6
+        # its spin() and an untimed spin_until_future_complete() never dispatch; a timed one does.
+        executor = EventsExecutor()
         executor.add_node(node)
         while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(node.finished, timeout_sec=SPIN_SLICE_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:

@@ -1,0 +1,353 @@
+"""`mm bench`: how fast each layer of the workspace runs on this machine, in one table.
+
+Rows, measured in one run so that the ratios hold on a noisy machine (each row names the CPU model,
+the core count and the git commit):
+
+- ``physics``: the bare PyBullet plant stepped with constant torques (no controllers, no ROS);
+- ``in-process``: :class:`mm_bringup.inprocess.InProcessLoop`, the same plant, hardware emulation,
+  references and control laws as the graph, without DDS;
+- ``graph``: the full multi-process ``mm run`` graph in lockstep, recorder included; the tick time
+  is the bridge's own wall-clock loop time (``loop.us_per_tick`` in its last /diagnostics), which
+  leaves out process start-up and discovery; ``graph wall`` is the whole ``mm run`` wall time;
+- ``dds``: graph tick time minus in-process tick time, and the messages published per tick;
+- ``law:*``: per-tick cost of each law on the states of an in-process run, median and p99;
+- ``analysis``: ``mm analyze`` (:func:`mm_bringup.run.analyse_bag`) on the graph's 500 Hz bag
+  [messages/s], and the bag size;
+- ``realtime``: the graph in real-time mode: achieved rate, loop jitter p50/p99, missed deadlines.
+
+Real-time factor (RTF) = sim seconds per wall second. No figure is asserted anywhere: the table
+is a measurement, not a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: Targets of issue 6, keyed by row name and rate (None: any rate): (comparison, value, unit).
+TARGETS: dict[tuple[str, float | None], tuple[str, float, str]] = {
+    ("graph", 500.0): (">=", 2.0, "RTF"),
+    ("graph", 1000.0): (">=", 1.0, "RTF"),
+    ("in-process", 500.0): (">=", 30.0, "RTF"),
+    ("law:decentralized+model", None): ("<=", 30.0, "us median"),
+    ("analysis", None): (">=", 100_000.0, "msg/s"),
+}
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the table. `value`/`unit`: the main figure; `detail`: the secondary figures."""
+
+    name: str
+    rate_hz: float | None
+    value: float
+    unit: str
+    detail: str
+    target: str
+    machine: str
+    commit: str
+
+
+def machine() -> str:
+    """CPU model (/proc/cpuinfo) and logical core count, e.g. ``Intel(R) Xeon(R) Processor x2``."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{model} x{os.cpu_count()}"
+
+
+def git_commit() -> str:
+    """Short hash of HEAD of the workspace (``+dirty`` with uncommitted changes), or ``unknown``."""
+    root = Path(__file__).resolve().parents[3]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
+def _time_ticks(step: Callable[[], None], ticks: int) -> float:
+    """Wall seconds of `ticks` calls of `step`."""
+    t0 = time.perf_counter()
+    for _ in range(ticks):
+        step()
+    return time.perf_counter() - t0
+
+
+def bench_physics(rate_hz: float, ticks: int) -> tuple[float, float]:
+    """(us per control tick, RTF) of the bare PyBullet plant at control rate `rate_hz` [Hz] (physics 2 kHz)."""
+    from mm_sim.config import load_preset
+    from mm_sim.pybullet_plant import PyBulletPlant
+
+    hw = load_preset("paper")
+    plant = PyBulletPlant(hw.robot, hw.actuators, contact=hw.contact, physics_dt=1.0 / 2000.0)
+    try:
+        plant.reset(np.array([0.0, 0.0, 0.0, 0.3, 0.5, 0.5]))
+        wheels, arm, dt = np.array([0.2, 0.15]), np.array([0.1, 0.5, 0.2]), 1.0 / rate_hz
+        wall = _time_ticks(lambda: plant.step(wheels, arm, dt), ticks)
+    finally:
+        plant.close()
+    return wall / ticks * 1e6, ticks * dt / wall
+
+
+def bench_inprocess(rate_hz: float, ticks: int) -> tuple[float, float]:
+    """(us per control tick, RTF) of the in-process closed loop at `rate_hz` [Hz]."""
+    from mm_bringup.inprocess import InProcessLoop
+
+    loop = InProcessLoop(control_rate_hz=rate_hz)
+    try:
+        wall = _time_ticks(loop.step, ticks)
+    finally:
+        loop.close()
+    return wall / ticks * 1e6, ticks / rate_hz / wall
+
+
+def bench_laws(ticks: int) -> dict[str, list[float]]:
+    """Per-tick cost [us] of each law, on the inputs of `ticks` ticks of an in-process run at 500 Hz.
+
+    ``kinematic`` eq. 17 (with the Kanayama errors, eq. 15-16); ``model`` M, C, G and the reduced
+    blocks (Pinocchio); ``platform`` eq. 20-25 given the model terms; ``arm`` eq. 22, 28-32 given the
+    terms; ``decentralized+model`` one tick of both controllers sharing one model evaluation;
+    ``computed_torque`` the baseline (model included); ``reference`` the trajectory bloc (IK).
+    """
+    from mm_bringup.inprocess import InProcessLoop
+    from mm_control.arm import arm_errors, arm_torque
+    from mm_control.platform import kinematic_control, platform_torque
+    from mm_description import kinematics as kin
+
+    loop = InProcessLoop(control_rate_hz=500.0)
+    g, params = loop.gains, loop.platform.model.params
+    model = loop.platform.model
+    out: dict[str, list[float]] = {k: [] for k in ("reference", "kinematic", "model", "platform", "arm",
+                                                   "decentralized+model", "computed_torque")}
+    clock = time.perf_counter_ns
+    try:
+        for _ in range(ticks):
+            t0 = clock()
+            x = loop.inputs()
+            out["reference"].append((clock() - t0) * 1e-3)  # includes observe(); refined below
+            q, nu, V = x.q, x.nu, x.nu[:2]
+            t0 = clock()
+            command = kinematic_control(q[:3], V, x.platform_ref, g.kinematic, d=params.d)
+            t1 = clock()
+            q_dot = np.concatenate([kin.S(float(q[2]), params.d) @ V, nu[2:]])
+            terms = model.terms(q, q_dot)
+            t2 = clock()
+            errs = arm_errors(q[3:], nu[2:], x.arm_ref, g.arm.K)
+            platform_torque(terms, V=V, V_des=command.V_des, V_des_dot=command.V_des_dot, arm_errors=errs,
+                            arm_ref=x.arm_ref, K=g.arm.K, K_dv=g.platform.K_dv, params=params)
+            t3 = clock()
+            arm_torque(terms, V_des=command.V_des, V_des_dot=command.V_des_dot, errors=errs, arm_ref=x.arm_ref,
+                       K=g.arm.K, K_dr=g.arm.K_dr)
+            t4 = clock()
+            po = loop.platform.compute(q, nu, x.platform_ref, x.arm_ref)
+            ao = loop.arm.compute(q, nu, x.arm_ref, po.command.V_des, po.command.V_des_dot, terms=po.terms)
+            t5 = clock()
+            loop.computed_torque.compute(q, nu, x.platform_ref, x.arm_ref)
+            t6 = clock()
+            t_ref = loop.traj.reference(min(x.t, loop.traj.duration))
+            t7 = clock()
+            del t_ref
+            out["reference"][-1] = (t7 - t6) * 1e-3
+            out["kinematic"].append((t1 - t0) * 1e-3)
+            out["model"].append((t2 - t1) * 1e-3)
+            out["platform"].append((t3 - t2) * 1e-3)
+            out["arm"].append((t4 - t3) * 1e-3)
+            out["decentralized+model"].append((t5 - t4) * 1e-3)
+            out["computed_torque"].append((t6 - t5) * 1e-3)
+            loop.sim.advance(np.asarray(po.tau_v, dtype=float), np.asarray(ao.tau_r, dtype=float))
+    finally:
+        loop.close()
+    return out
+
+
+def _percentiles(samples: list[float]) -> tuple[float, float]:
+    """(median, p99) of `samples`."""
+    a = np.asarray(samples, dtype=float)
+    return float(np.median(a)), float(np.percentile(a, 99.0))
+
+
+def bridge_loop_stats(bag_dir: Path) -> dict[str, float]:
+    """The ``loop.*`` values of the bridge's last /diagnostics status in the bag (empty if none)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from mm_bringup.bag import read_messages
+
+    found: dict[str, float] = {}
+    for m in read_messages(bag_dir, topics=["/diagnostics"]):
+        for status in deserialize_message(m.data, DiagnosticArray).status:
+            if status.name == "bridge":
+                values = {kv.key: kv.value for kv in status.values}
+                if "loop.us_per_tick" in values:
+                    found = {k: float(v) for k, v in values.items() if k.startswith("loop.") or k == "ticks"}
+    return found
+
+
+@dataclass(frozen=True)
+class GraphRun:
+    """One `mm run` of the bench: its directory, wall time [s], the bridge's loop statistics, bag counts."""
+
+    out: Path
+    wall_s: float
+    loop: dict[str, float]
+    messages: int
+    ticks: int
+    failures: tuple[str, ...]
+
+
+def run_graph(rate_hz: float, duration_s: float, out: Path, *, realtime: bool = False) -> GraphRun:
+    """The `mm run` graph (recorder included) for `duration_s` of sim time at `rate_hz`, not analysed."""
+    from mm_bringup.bag import bag_info
+    from mm_bringup.run import RunOptions, execute, prepare
+
+    prepared = prepare(RunOptions(duration_s=duration_s, control_rate_hz=rate_hz, out=out, realtime=realtime,
+                                  progress=False, analyse=False))
+    result = execute(prepared)
+    bag = out / "bag"
+    counts = bag_info(bag).counts
+    return GraphRun(out=out, wall_s=result.wall_s, loop=bridge_loop_stats(bag), messages=sum(counts.values()),
+                    ticks=counts.get("/clock", 0), failures=tuple(result.failures))
+
+
+def bench_analysis(bag: Path, out: Path) -> tuple[float, int, int]:
+    """(messages/s, messages, bag size [B]) of `mm analyze` (:func:`mm_bringup.run.analyse_bag`) on `bag`."""
+    from mm_bringup.bag import bag_info
+    from mm_bringup.run import analyse_bag
+
+    info = bag_info(bag)
+    messages = sum(info.counts.values())
+    size = sum(p.stat().st_size for p in Path(bag).iterdir() if p.is_file())
+    t0 = time.perf_counter()
+    analyse_bag(bag, out)
+    return messages / (time.perf_counter() - t0), messages, size
+
+
+def _target(name: str, rate: float | None, value: float) -> str:
+    spec = TARGETS.get((name, rate)) or TARGETS.get((name, None))
+    if spec is None:
+        return ""
+    op, bound, unit = spec
+    met = value >= bound if op == ">=" else value <= bound
+    return f"{op} {bound:g} {unit}: {'met' if met else 'MISSED'}"
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchOptions:
+    """`quick`: a smoke test (short runs, few samples). `rates`: control rates [Hz]. `graph_s`: sim seconds
+    of the lockstep graph at each rate (default 40 s at 500 Hz, the paper's experiment; 10 s otherwise).
+    `realtime_s`: sim seconds of each real-time run (0 skips them). `out`: where the runs are written."""
+
+    quick: bool = False
+    rates: tuple[float, ...] = (500.0, 1000.0)
+    graph_s: float | None = None
+    realtime_s: float = 20.0
+    out: Path | None = None
+
+
+def bench(options: BenchOptions) -> list[Row]:
+    """Every measurement of the module docstring, as table rows."""
+    who, commit = machine(), git_commit()
+    rows: list[Row] = []
+
+    def add(name: str, rate: float | None, value: float, unit: str, detail: str, target_value: float | None = None
+            ) -> None:
+        rows.append(Row(name=name, rate_hz=rate, value=round(value, 3), unit=unit, detail=detail,
+                        target=_target(name, rate, value if target_value is None else target_value),
+                        machine=who, commit=commit))
+
+    sim_s = 0.4 if options.quick else 4.0
+    out = Path(options.out) if options.out else Path(tempfile.mkdtemp(prefix="mm-bench-"))
+    inproc: dict[float, float] = {}
+    for rate in options.rates:
+        us, rtf = bench_physics(rate, round(sim_s * rate))
+        add("physics", rate, rtf, "RTF", f"{us:.1f} us/tick (PyBullet, 2 kHz physics, constant torques)")
+    for rate in options.rates:
+        us, rtf = bench_inprocess(rate, round(sim_s * rate))
+        inproc[rate] = us
+        add("in-process", rate, rtf, "RTF", f"{us:.1f} us/tick (plant + hardware + references + laws, no DDS)")
+    laws = bench_laws(100 if options.quick else 2000)
+    for name, samples in laws.items():
+        med, p99 = _percentiles(samples)
+        add(f"law:{name}", None, med, "us median", f"p99 {p99:.1f} us ({len(samples)} ticks)")
+    analysed_bag: Path | None = None
+    for rate in options.rates:
+        duration = options.graph_s if options.graph_s is not None else (
+            0.5 if options.quick else (40.0 if rate == 500.0 else 10.0))
+        g = run_graph(rate, duration, out / f"graph-{rate:g}")
+        us = g.loop.get("loop.us_per_tick", float("nan"))
+        rtf = 1e6 / (rate * us) if us > 0 else float("nan")
+        status = "" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"
+        add("graph", rate, rtf, "RTF", f"{us:.1f} us/tick in the loop; whole `mm run` {g.wall_s:.1f} s wall for "
+            f"{duration:g} s (RTF {duration / g.wall_s:.2f} with start-up){status}")
+        per_tick = g.messages / g.ticks if g.ticks else float("nan")
+        add("dds", rate, us - inproc[rate], "us/tick", f"graph minus in-process; {per_tick:.2f} messages "
+            "recorded per tick")
+        if rate == 500.0 and analysed_bag is None:
+            analysed_bag = g.out / "bag"
+    if analysed_bag is not None:
+        rate_msgs, n, size = bench_analysis(analysed_bag, out / "analysis")
+        add("analysis", None, rate_msgs, "msg/s", f"{n} messages, bag {size / 1e6:.1f} MB ({analysed_bag})")
+    if options.realtime_s > 0:
+        for rate in options.rates:
+            duration = 1.0 if options.quick else options.realtime_s
+            g = run_graph(rate, duration, out / f"realtime-{rate:g}", realtime=True)
+            lp = g.loop
+            add("realtime", rate, lp.get("loop.rate_hz", float("nan")), "Hz achieved",
+                f"jitter p50 {lp.get('loop.jitter_p50_us', float('nan')):.0f} us, p99 "
+                f"{lp.get('loop.jitter_p99_us', float('nan')):.0f} us; missed deadlines "
+                f"{lp.get('loop.missed_deadlines', float('nan')):.0f} of {lp.get('loop.ticks', 0):.0f} "
+                f"({duration:g} s)")
+    return rows
+
+
+def format_rows(rows: list[Row]) -> str:
+    """The table as Markdown (one header, one line per row; machine and commit in every row)."""
+    head = "| measure | rate [Hz] | value | unit | detail | target | machine | commit |"
+    lines = [head, "|" + "---|" * 8]
+    for r in rows:
+        rate = "" if r.rate_hz is None else f"{r.rate_hz:g}"
+        lines.append(f"| {r.name} | {rate} | {r.value:,.6g} | {r.unit} | {r.detail} | {r.target} | {r.machine} | "
+                     f"{r.commit} |")
+    return "\n".join(lines)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `mm bench`."""
+    parser.add_argument("--quick", action="store_true", help="smoke test: short runs, few samples (about 1 min)")
+    parser.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the table as JSON")
+    parser.add_argument("--rates", type=float, nargs="+", default=[500.0, 1000.0],
+                        help="control rates [Hz] (default: 500 1000)")
+    parser.add_argument("--graph-duration", type=float, default=None,
+                        help="sim seconds of each lockstep graph run (default: 40 s at 500 Hz, 10 s otherwise)")
+    parser.add_argument("--realtime-duration", type=float, default=20.0,
+                        help="sim seconds of each real-time run; 0 skips them (default: 20)")
+    parser.add_argument("--out", type=Path, default=None, help="directory for the runs (default: a temporary one)")
+
+
+def main_bench(args: argparse.Namespace) -> int:
+    """Run the bench, print the table, write `--json`."""
+    rows = bench(BenchOptions(quick=args.quick, rates=tuple(args.rates), graph_s=args.graph_duration,
+                              realtime_s=args.realtime_duration, out=args.out))
+    print(format_rows(rows))
+    if args.json is not None:
+        args.json.write_text(json.dumps([asdict(r) for r in rows], indent=2) + "\n", encoding="utf-8")
+    return 0

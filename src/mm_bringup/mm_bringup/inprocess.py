@@ -1,0 +1,154 @@
+"""The closed loop of `mm run` in one process, without DDS: the same numbers, tick by tick.
+
+:class:`InProcessLoop` builds what the nodes build from the same defaults (the bridge's
+:class:`mm_sim.sim.Simulator` on the preset's plant and hardware emulation, the trajectory
+generator's :class:`mm_control.trajectory.Trajectory`, the platform and arm controllers on their own
+:class:`mm_description.dynamics.Model`, gains from the shipped YAML) and, per control tick t_k,
+computes exactly what the graph computes:
+
+1. the bridge: ``Simulator.observe()``;
+2. the trajectory generator: ``trajectory.reference(t_k - start_time)``;
+3. the platform controller: ``PlatformController.compute(q, nu, platform_ref, arm_ref)`` on the state
+   as the messages carry it (the odometry heading and the reference heading pass through a yaw
+   quaternion on the wire, so they do here too);
+4. the arm controller: ``ArmController.compute(q, nu, arm_ref, V_des, V_des_dot)`` (it evaluates the
+   model again, as the node does);
+5. the bridge: ``Simulator.advance(tau_wheels, tau_arm)``.
+
+No ROS is imported. Used by ``mm bench`` (the in-process row, the DDS cost by difference) and
+usable on its own for fast parameter studies.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mm_control.arm import ArmController
+from mm_control.computed_torque import ComputedTorqueController
+from mm_control.gains import Gains, load_gains
+from mm_control.platform import PlatformController
+from mm_control.trajectory import ArmReference, PlatformReference, Trajectory, load_trajectory
+from mm_description.dynamics import Model
+from mm_description.params import PAPER
+from mm_sim.config import load_preset
+from mm_sim.plant import PlantKind
+from mm_sim.sim import Simulator, make_plant
+
+Array = NDArray[np.float64]
+
+
+def wire_yaw(yaw: float) -> float:
+    """`yaw` [rad] after the trip through a message: z-axis quaternion out, atan2 back (as the nodes do)."""
+    z, w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    return math.atan2(2.0 * (w * z), 1.0 - 2.0 * (z * z))
+
+
+@dataclass(frozen=True)
+class TickInputs:
+    """What the controllers receive at t_k [s]: `q` = [x, y, phi, q1, q2, q3] [m, rad] and `nu` = [v, w, q1_dot,
+    q2_dot, q3_dot] [m/s, rad/s] as measured (odometry, servos), and the references."""
+
+    t: float
+    q: Array
+    nu: Array
+    platform_ref: PlatformReference
+    arm_ref: ArmReference
+
+
+@dataclass
+class TickRecord:
+    """The commands of one tick: `tau_wheels` (R, L) and `tau_arm` (q1..q3) [N m]."""
+
+    t: float
+    tau_wheels: Array
+    tau_arm: Array
+
+
+@dataclass
+class InProcessLoop:
+    """The `mm run` closed loop without DDS (see the module docstring).
+
+    `control_rate_hz` [Hz], `physics_rate_hz` [Hz]: as the bridge's parameters. `hardware`: preset
+    name. `plant`: ``pybullet`` or ``model``. `trajectory`: name or file. `seed`: radio generator.
+    `controller`: ``decentralized`` or ``computed_torque``. `record`: keep every tick's commands.
+    """
+
+    control_rate_hz: float = 500.0
+    physics_rate_hz: float = 2000.0
+    hardware: str = "paper"
+    plant: str = "pybullet"
+    trajectory: str = "paper"
+    seed: int = 0
+    controller: str = "decentralized"
+    watchdog_timeout_s: float = 0.1
+    armature: bool = True
+    record: bool = False
+    records: list[TickRecord] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        hw = load_preset(self.hardware)
+        self.control_dt = 1.0 / float(self.control_rate_hz)
+        self.sim = Simulator(make_plant(PlantKind(self.plant), hw, physics_dt=1.0 / float(self.physics_rate_hz)), hw,
+                             control_dt=self.control_dt, seed=self.seed, watchdog_timeout_s=self.watchdog_timeout_s)
+        self.traj: Trajectory = load_trajectory(self.trajectory, params=PAPER)
+        q0, _nu0 = self.traj.initial_state()
+        self.sim.reset(np.array([float(v) for v in q0]))
+        gains: Gains = load_gains()
+        self.gains = gains
+        self.platform = PlatformController(Model(PAPER, armature=self.armature), kinematic=gains.kinematic,
+                                           platform=gains.platform, arm=gains.arm)
+        self.arm = ArmController(Model(PAPER, armature=self.armature), arm=gains.arm)
+        self.computed_torque = ComputedTorqueController(Model(PAPER, armature=self.armature),
+                                                        gains=gains.computed_torque)
+        self._dt_ns = round(1e9 / float(self.control_rate_hz))
+
+    @property
+    def k(self) -> int:
+        """Ticks done."""
+        return self.sim.k
+
+    def inputs(self) -> TickInputs:
+        """Steps 1-2 of a tick: what the controllers receive at t_k (the bridge's state, the references)."""
+        ob = self.sim.observe()
+        t = (ob.k * self._dt_ns) * 1e-9
+        m = ob.measurement
+        ref = self.traj.reference(max(0.0, min(t, self.traj.duration)))
+        q = np.array([float(m.odom_pose[0]), float(m.odom_pose[1]), wire_yaw(float(m.odom_pose[2])),
+                      float(m.q_r[0]), float(m.q_r[1]), float(m.q_r[2])])
+        nu = np.array([float(m.odom_twist[0]), float(m.odom_twist[1]), float(m.q_r_dot[0]), float(m.q_r_dot[1]),
+                       float(m.q_r_dot[2])])
+        p = ref.platform
+        platform_ref = PlatformReference(x_r=float(p.x_r), y_r=float(p.y_r), phi_r=wire_yaw(float(p.phi_r)),
+                                         v_r=float(p.v_r), w_r=float(p.w_r), v_r_dot=float(p.v_r_dot),
+                                         w_r_dot=float(p.w_r_dot))
+        return TickInputs(t=t, q=q, nu=nu, platform_ref=platform_ref, arm_ref=ref.arm)
+
+    def control(self, x: TickInputs) -> tuple[Array, Array]:
+        """Steps 3-4: the commands (tau_wheels (R, L), tau_arm (q1..q3)) [N m] the controller nodes publish."""
+        if self.controller == "computed_torque":
+            out = self.computed_torque.compute(x.q, x.nu, x.platform_ref, x.arm_ref)
+            return np.asarray(out.tau_v, dtype=float), np.asarray(out.tau_r, dtype=float)
+        po = self.platform.compute(x.q, x.nu, x.platform_ref, x.arm_ref)
+        ao = self.arm.compute(x.q, x.nu, x.arm_ref, po.command.V_des, po.command.V_des_dot)
+        return np.asarray(po.tau_v, dtype=float), np.asarray(ao.tau_r, dtype=float)
+
+    def step(self) -> None:
+        """One control tick: observe, reference, both controllers (or computed torque), advance."""
+        x = self.inputs()
+        tau_wheels, tau_arm = self.control(x)
+        if self.record:
+            self.records.append(TickRecord(t=x.t, tau_wheels=tau_wheels.copy(), tau_arm=tau_arm.copy()))
+        self.sim.advance(tau_wheels, tau_arm)
+
+    def run(self, ticks: int) -> None:
+        """`ticks` control ticks."""
+        for _ in range(int(ticks)):
+            self.step()
+
+    def close(self) -> None:
+        """Release the plant."""
+        self.sim.close()
