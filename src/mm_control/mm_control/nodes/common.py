@@ -246,6 +246,11 @@ def run(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A SIGINT can shut the context down while the executor waits; rcl then reports an invalid
+        # context (RCLError, a RuntimeError) instead of ExternalShutdownException: a clean stop.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
