@@ -187,14 +187,14 @@ def _percentiles(samples: list[float]) -> tuple[float, float]:
 
 def bridge_loop_stats(bag_dir: Path) -> dict[str, float]:
     """The ``loop.*`` values of the bridge's last /diagnostics status in the bag (empty if none)."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
+    from rosbags.typesys import Stores, get_typestore
 
     from mm_bringup.bag import read_messages
 
+    store = get_typestore(Stores.ROS2_JAZZY)
     found: dict[str, float] = {}
     for m in read_messages(bag_dir, topics=["/diagnostics"]):
-        for status in deserialize_message(m.data, DiagnosticArray).status:
+        for status in store.deserialize_cdr(m.data, m.type).status:
             if status.name == "bridge":
                 values = {kv.key: kv.value for kv in status.values}
                 if "loop.us_per_tick" in values:

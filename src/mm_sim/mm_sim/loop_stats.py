@@ -9,6 +9,9 @@ Definitions (control period dt [s]):
 - jitter of tick k [s]: |(w_k - w_{k-1}) - dt|, the deviation of one wall period from dt;
 - a missed deadline: a tick that started more than one period after it was due (counted by the
   caller, which owns the schedule, and passed in as ``missed``).
+
+Memory is constant (a soak run must stay flat): the jitter goes into a preallocated histogram of
+1 us bins up to HISTOGRAM_US, larger values into the last bin (the maximum is kept exactly).
 """
 
 from __future__ import annotations
@@ -17,8 +20,8 @@ import math
 
 import numpy as np
 
-#: At most this many periods are kept for the percentiles (about 17 min at 1 kHz); later ones are dropped.
-MAX_SAMPLES = 1_000_000
+#: Upper end of the jitter histogram [us]; a percentile that falls in the overflow bin reads as this.
+HISTOGRAM_US = 100_000
 
 
 class LoopStats:
@@ -31,17 +34,16 @@ class LoopStats:
         self.ticks = 0
         self.first = math.nan
         self.last = math.nan
-        self._periods = np.empty(1024)
-        self._n = 0
+        self.jitter_max_us = 0.0
+        self._histogram = np.zeros(HISTOGRAM_US + 1, dtype=np.int64)
 
     def tick(self, wall_s: float) -> None:
         """Record the start of one tick at wall time `wall_s` [s]."""
         if self.ticks:
-            if self._n == len(self._periods) and self._n < MAX_SAMPLES:
-                self._periods = np.resize(self._periods, min(2 * self._n, MAX_SAMPLES))
-            if self._n < len(self._periods):
-                self._periods[self._n] = wall_s - self.last
-                self._n += 1
+            jitter_us = abs((wall_s - self.last) - self.dt) * 1e6
+            self._histogram[min(int(jitter_us), HISTOGRAM_US)] += 1
+            if jitter_us > self.jitter_max_us:
+                self.jitter_max_us = jitter_us
         else:
             self.first = wall_s
         self.last = wall_s
@@ -52,20 +54,23 @@ class LoopStats:
         """Wall time from the first to the last recorded tick [s] (0 before two ticks)."""
         return self.last - self.first if self.ticks > 1 else 0.0
 
+    def _percentile_us(self, share: float) -> float:
+        """The jitter [us] below which `share` (0..1) of the periods lie (bin centre, 1 us resolution)."""
+        cumulative = np.cumsum(self._histogram)
+        index = int(np.searchsorted(cumulative, share * cumulative[-1], side="left"))
+        return float(min(index, HISTOGRAM_US)) + (0.5 if index < HISTOGRAM_US else 0.0)
+
     def summary(self, *, missed: int) -> dict[str, float | int]:
         """``loop.ticks``, ``loop.wall_s`` [s], ``loop.rate_hz`` [Hz], ``loop.us_per_tick`` [us],
         ``loop.jitter_p50_us``, ``loop.jitter_p99_us``, ``loop.jitter_max_us`` [us], ``loop.missed_deadlines``."""
-        periods = self._periods[: self._n]
-        if len(periods):
-            jitter = np.abs(periods - self.dt) * 1e6
-            p50, p99 = (float(v) for v in np.percentile(jitter, [50.0, 99.0]))
-            worst = float(jitter.max())
+        if self.ticks > 1:
             wall = self.wall_s
             rate = (self.ticks - 1) / wall if wall > 0 else 0.0
             us = wall / (self.ticks - 1) * 1e6
+            p50, p99 = self._percentile_us(0.5), self._percentile_us(0.99)
         else:
-            p50 = p99 = worst = rate = us = 0.0
+            rate = us = p50 = p99 = 0.0
         return {"loop.ticks": self.ticks, "loop.wall_s": round(self.wall_s, 6), "loop.rate_hz": round(rate, 3),
                 "loop.us_per_tick": round(us, 3), "loop.jitter_p50_us": round(p50, 3),
-                "loop.jitter_p99_us": round(p99, 3), "loop.jitter_max_us": round(worst, 3),
+                "loop.jitter_p99_us": round(p99, 3), "loop.jitter_max_us": round(self.jitter_max_us, 3),
                 "loop.missed_deadlines": int(missed)}
