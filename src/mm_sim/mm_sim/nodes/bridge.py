@@ -203,9 +203,12 @@ class Bridge(Node):
         if self.done:
             return
         now = time.monotonic()
-        if now - self._rt_next > self.cfg.control_dt:
+        # A tick that starts more than one period after it was due misses its deadline; the schedule is then
+        # re-based on it, so one overrun counts once (not every later tick of a loop that fell behind).
+        late = now - self._rt_next > self.cfg.control_dt
+        if late:
             self.counters["missed_ticks"] += 1
-        self._rt_next = max(self._rt_next + self.cfg.control_dt, now - self.cfg.control_dt)
+        self._rt_next = (now if late else self._rt_next) + self.cfg.control_dt
         self._publish_tick()
         self._waiting = False
         commands: dict[str, np.ndarray | None] = {}
