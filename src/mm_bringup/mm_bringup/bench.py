@@ -315,7 +315,7 @@ def bench(options: BenchOptions) -> list[Row]:
                 f"jitter p50 {lp.get('loop.jitter_p50_us', float('nan')):.0f} us, p99 "
                 f"{lp.get('loop.jitter_p99_us', float('nan')):.0f} us; missed deadlines "
                 f"{lp.get('loop.missed_deadlines', float('nan')):.0f} of {lp.get('loop.ticks', 0):.0f} "
-                f"({duration:g} s)")
+                f"({duration:g} s)" + ("" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"))
     return rows
 
 
