@@ -301,7 +301,9 @@ def test_computed_torque_controller_publishes_both_library_torques(harness: Harn
     h.wait_matched(["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
                    ["/ct/wheel_effort", "/ct/joint_effort"])
     lib = ComputedTorqueController(Model(PAPER), gains=GAINS.computed_torque)
-    t = 20.0
+    # The node already ticked on the platform test's inputs (last stamp 5.006 s, shared topics) and
+    # rejects inputs stamped more than 1 s after its last tick when no /clock has come (far future).
+    t = 5.5
     stamp = int(round(t * SEC))
     q, nu = _state(t, 5)
     odom, joints = _odom(q, nu, stamp), _joints(q, nu, stamp)
