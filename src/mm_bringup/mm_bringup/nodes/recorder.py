@@ -62,7 +62,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from mm_bringup.bag import BagWriter, QosProfile
 from mm_bringup.nodes import message_class
-from mm_control.nodes.common import spin
 from mm_description import topics
 from mm_description.errors import ConfigError, MmError
 from mm_description.topics import Durability, Topic
@@ -327,7 +326,9 @@ def main(args: Sequence[str] | None = None) -> int:
     code = 0
     try:
         node = Recorder(parameter_overrides=overrides)
-        spin(node)  # the C++ EventsExecutor (mm_control.nodes.common.spin)
+        # rclpy's SingleThreadedExecutor, not the EventsExecutor the other nodes use: with the
+        # EventsExecutor a SIGINT lost whole topics from the finalized bag (tests/test_recorder_node.py).
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
