@@ -296,6 +296,11 @@ def main(args: list[str] | None = None) -> None:
     except ConfigError as err:
         print(f"bridge: invalid parameter: {err}", file=sys.stderr)
         code = 2
+    except RuntimeError:
+        # A SIGINT can shut the context down while the executor waits; rcl then reports an invalid
+        # context (RCLError, a RuntimeError) instead of ExternalShutdownException: a clean stop.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
