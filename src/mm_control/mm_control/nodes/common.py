@@ -3,6 +3,7 @@ counters with throttled logs, /diagnostics, and the Jazzy ``main()`` pattern."""
 
 from __future__ import annotations
 
+from abc import ABCMeta, abstractmethod
 from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -148,7 +149,7 @@ class MmNode(Node):
         self._published_since_idle_check = False
 
 
-class SyncedNode(MmNode):
+class SyncedNode(MmNode, metaclass=ABCMeta):
     """A node that computes once per control tick, when every input stamped t_k is in (exact-stamp match).
 
     Subclasses call :meth:`subscribe_input` per input and implement :meth:`tick`. A message that fails its
@@ -202,9 +203,9 @@ class SyncedNode(MmNode):
         reference = now_ns if now_ns > 0 else last_tick_ns
         return reference is not None and stamp_ns > reference + MAX_FUTURE_NS
 
+    @abstractmethod
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
         """Compute and publish the commands of tick `stamp_ns` from the converted `inputs`."""
-        raise NotImplementedError
 
     def diagnostic_values(self) -> dict[str, object]:
         return super().diagnostic_values() | {"dropped": self.sync.dropped}
