@@ -54,7 +54,6 @@ class ArmControllerNode(SyncedNode):
                              topics.PLATFORM_DESIRED_VELOCITY, conv.desired_velocity_from_msg)
         self.effort_pub = self.create_publisher(
             JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
-        self.last_lyapunov: dict[str, object] = {}
         self.get_logger().info(f"ready: K={np.diag(self.arm_gains.K).tolist()}, "
                                f"K_dr={np.diag(self.arm_gains.K_dr).tolist()}, armature={armature}")
 
@@ -73,18 +72,12 @@ class ArmControllerNode(SyncedNode):
                                     throttle_duration_sec=2.0)
             return
         self.effort_pub.publish(effort_msg)
-        self.counters["ticks"] += 1
         z, r = out.z, out.errors.r
-        self.last_lyapunov = {
+        self.finish_tick(stamp_ns, {
             "t": conv.ns_to_s(stamp_ns),
             "V1": V1(out.terms, z), "V2": V2(out.terms, r), "V3": V3(out.terms, z, r),
             "D_r": float(r @ self.arm_gains.K_dr @ r),
-        }
-        if self.counters["ticks"] % self.diagnostics_period == 0:
-            self.publish_diagnostics(stamp_ns, message="running")
-
-    def diagnostic_values(self) -> dict[str, object]:
-        return super().diagnostic_values() | self.last_lyapunov
+        })
 
 
 def main(args: list[str] | None = None) -> int:

@@ -58,7 +58,6 @@ class ComputedTorqueControllerNode(SyncedNode):
             JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
         self.arm_pub = self.create_publisher(
             JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
-        self.last_errors: dict[str, object] = {}
         zeta = ", ".join(f"{z:.3g}" for z in self.gains.damping_ratios)
         self.get_logger().info(f"ready: damping ratios Kd / (2 sqrt(Kp)) = [{zeta}], armature={armature}")
 
@@ -79,13 +78,7 @@ class ComputedTorqueControllerNode(SyncedNode):
             return
         self.wheel_pub.publish(wheel_msg)
         self.arm_pub.publish(arm_msg)
-        self.counters["ticks"] += 1
-        self.last_errors = {"t": conv.ns_to_s(stamp_ns)} | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)}
-        if self.counters["ticks"] % self.diagnostics_period == 0:
-            self.publish_diagnostics(stamp_ns, message="running")
-
-    def diagnostic_values(self) -> dict[str, object]:
-        return super().diagnostic_values() | self.last_errors
+        self.finish_tick(stamp_ns, {"t": conv.ns_to_s(stamp_ns)} | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)})
 
 
 def main(args: list[str] | None = None) -> int:

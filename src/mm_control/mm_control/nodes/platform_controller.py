@@ -78,7 +78,6 @@ class PlatformControllerNode(SyncedNode):
             qos(topics.PLATFORM_DESIRED_VELOCITY))
         self.effort_pub = self.create_publisher(
             JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
-        self.last_lyapunov: dict[str, object] = {}
         self.get_logger().info(f"ready: kx={self.kinematic.kx}, k1={self.kinematic.k1}, k2={self.kinematic.k2}, "
                                f"K_dv={self.platform_gains.K_dv.tolist()}, armature={armature}")
 
@@ -102,19 +101,13 @@ class PlatformControllerNode(SyncedNode):
             return
         self.velocity_pub.publish(velocity_msg)
         self.effort_pub.publish(effort_msg)
-        self.counters["ticks"] += 1
         z, r = out.torque.z, out.arm_errors.r
-        self.last_lyapunov = {
+        self.finish_tick(stamp_ns, {
             "t": conv.ns_to_s(stamp_ns),
             "V1": V1(out.terms, z), "V2": V2(out.terms, r), "V3": V3(out.terms, z, r),
             "W": W(out.command.errors, self.kinematic.k1),
             "D_v": float(z @ self.platform_gains.K_dv @ z),
-        }
-        if self.counters["ticks"] % self.diagnostics_period == 0:
-            self.publish_diagnostics(stamp_ns, message="running")
-
-    def diagnostic_values(self) -> dict[str, object]:
-        return super().diagnostic_values() | self.last_lyapunov
+        })
 
 
 def main(args: list[str] | None = None) -> int:
