@@ -25,5 +25,6 @@ setup(
     install_requires=["setuptools"],
     extras_require={"pip": ["numpy", "PyYAML", "matplotlib", "mcap", "rosbags", "mm_description", "mm_control", "mm_sim"]},
     zip_safe=False,
-    entry_points={"console_scripts": ["mm = mm_bringup.cli:main", "recorder = mm_bringup.nodes.recorder:main", "replay = mm_bringup.nodes.replay:main"]},
+    entry_points={"console_scripts": ["mm = mm_bringup.cli:main", "recorder = mm_bringup.nodes.recorder:main", "replay = mm_bringup.nodes.replay:main",
+                                        "container = mm_bringup.nodes.container:main"]},
 )

@@ -42,7 +42,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         controller=Controller(args.controller), trajectory=args.trajectory, hardware=args.hardware, gains=args.gains,
         plant=args.plant, duration_s=args.duration, seed=args.seed, realtime=args.realtime,
         control_rate_hz=args.control_rate, out=args.out, overrides=tuple(args.param or ()),
-        domain_id=args.domain_id, progress=not args.no_progress,
+        domain_id=args.domain_id, progress=not args.no_progress, compose=args.compose,
     )
     return main_run(options)
 
@@ -101,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a node parameter, e.g. bridge.control_rate_hz:=1000 (repeatable)")
     run.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the run (default: random)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    run.add_argument("--compose", action="store_true",
+                     help="every node in one process on one executor (the `container` executable) instead of "
+                          "a process per node: same nodes, topics and bag, less DDS cost per tick")
     run.set_defaults(func=_cmd_run)
 
     an = sub.add_parser("analyze", help="metrics.json, report.md and the paper's figures from a bag")

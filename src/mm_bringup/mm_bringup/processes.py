@@ -32,6 +32,8 @@ class NodeSpec:
     `name`: label used in logs and reports (also the ROS node name). `executable`: console script
     name (looked up next to the running Python, then on PATH). `ros_args`: what follows
     ``--ros-args``. `essential`: the run fails when this process exits before it is told to stop.
+    `rename`: remap the node name to `name` (``-r __node:=<name>``); off for a process hosting several
+    nodes (``container``), whose nodes keep their own names.
     """
 
     name: str
@@ -39,6 +41,7 @@ class NodeSpec:
     ros_args: tuple[str, ...] = ()
     args: tuple[str, ...] = ()
     essential: bool = True
+    rename: bool = True
 
 
 @dataclass
@@ -101,13 +104,13 @@ class ProcessGroup:
     nodes: dict[str, RunningNode] = field(default_factory=dict)
 
     def start(self, spec: NodeSpec) -> RunningNode:
-        """Start `spec`'s executable with ``--ros-args -r __node:=<name> <ros_args>``."""
+        """Start `spec`'s executable with ``--ros-args [-r __node:=<name>] <ros_args>``."""
         if spec.name in self.nodes:
             raise ProcessError(f"a node named {spec.name!r} is already running")
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{spec.name}.log"
-        cmd = [find_executable(spec.executable), *spec.args, "--ros-args", "-r", f"__node:={spec.name}",
-               *spec.ros_args]
+        rename = ("-r", f"__node:={spec.name}") if spec.rename else ()
+        cmd = [find_executable(spec.executable), *spec.args, "--ros-args", *rename, *spec.ros_args]
         log = log_path.open("wb")
         try:
             proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,

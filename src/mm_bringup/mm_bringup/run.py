@@ -46,6 +46,8 @@ from mm_description.errors import ConfigError, MmError
 
 #: Wall time [s] a run goes on after a controller's death, beyond the bridge's own timeout (module docstring).
 DEATH_GRACE_S = 2.0
+#: Executable (and process label) of the single-process composition mode (`--compose`).
+CONTAINER = "container"
 
 
 class RunError(MmError, RuntimeError):
@@ -71,6 +73,7 @@ class RunOptions:
     graph_timeout_s: float = 60.0
     progress: bool = True
     analyse: bool = True
+    compose: bool = False
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
@@ -223,12 +226,17 @@ def execute(run: PreparedRun) -> RunResult:
     progress = _Progress(run.duration_s, enabled=run.options.progress)
     exit_codes: dict[str, int] = {}
     try:
-        for name in names:
-            group.start(NodeSpec(name=name, executable=EXECUTABLES[name],
-                                 ros_args=("--params-file", str(params_path))))
+        ros_args = ("--params-file", str(params_path))
+        if run.options.compose:
+            # One process hosts every node; it ends when its bridge is done and its recorder holds every tick.
+            bridge = group.start(NodeSpec(name=CONTAINER, executable=CONTAINER, args=("--nodes", ",".join(names)),
+                                          ros_args=ros_args, rename=False))
+        else:
+            for name in names:
+                group.start(NodeSpec(name=name, executable=EXECUTABLES[name], ros_args=ros_args))
+            bridge = group.nodes["bridge"]
         expected = endpoints(run.options.controller)
         died: list[RunningNode] = []
-        bridge = group.nodes["bridge"]
 
         def collect() -> None:
             # The bridge ending with status 0 is the end of the run, not a death.
@@ -263,7 +271,7 @@ def execute(run: PreparedRun) -> RunResult:
             progress.update(supervisor.sim_time_s, final=True)
             if bridge.returncode is None and not died:
                 failures.append("the bridge did not finish in time")
-            elif not died:
+            elif not died and not run.options.compose:
                 # Everything published has been sent; wait until the recorder reports it written.
                 ticks = round(run.duration_s * run.control_rate_hz)
                 topics = per_tick_topics(run.options.controller, realtime=run.options.realtime)

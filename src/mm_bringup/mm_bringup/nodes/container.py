@@ -1,0 +1,185 @@
+"""rclpy shell ``container``: several nodes of the graph in one process, on one executor.
+
+The single-process composition mode of ``mm run --compose``, ROS 2's component container for these
+Python nodes. The nodes are the same classes their own executables run, with the same names,
+parameters (``--ros-args --params-file FILE``), topics and QoS; only the transport changes: one
+process, one DDS participant, Fast DDS's intra-process delivery, and one rclpy C++
+``EventsExecutor`` dispatching every callback on one thread, so a lockstep tick costs no process
+switch (figures: ``mm bench``).
+
+    container --nodes recorder,trajectory_generator,platform_controller,arm_controller,bridge \\
+        --ros-args --params-file params.yaml
+
+End of the run. A container that hosts the bridge ends when the bridge has stepped its
+``duration_s`` (as the bridge's own process does): if it also hosts the recorder, it first spins
+until the recorder holds every per-tick message of every published tick (at most
+:data:`DRAIN_TIMEOUT_S` of wall time), then finalizes the bag and exits 0. SIGINT and SIGTERM stop
+it at any time: the executor stops between two callbacks, every node is destroyed in reverse start
+order (the recorder, started first, last: its bag is finalized with everything it took), exit 0.
+The signals are handled here, not by rclpy: rclpy's handler shuts the context down under a running
+EventsExecutor, which lost whole topics from the recorder's bag (tests/test_recorder_node.py).
+
+Exit status: 0 done or stopped; 2 a bad argument or parameter (the message names it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from types import FrameType
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+from mm_bringup.graph import Controller, per_tick_topics
+from mm_description.errors import MmError
+
+#: The class behind each node name ("module:Class"), imported only when hosted.
+NODE_CLASSES = {
+    "bridge": "mm_sim.nodes.bridge:Bridge",
+    "trajectory_generator": "mm_control.nodes.trajectory_generator:TrajectoryGeneratorNode",
+    "platform_controller": "mm_control.nodes.platform_controller:PlatformControllerNode",
+    "arm_controller": "mm_control.nodes.arm_controller:ArmControllerNode",
+    "computed_torque_controller": "mm_control.nodes.computed_torque_controller:ComputedTorqueControllerNode",
+    "recorder": "mm_bringup.nodes.recorder:Recorder",
+}
+#: Wall seconds of one executor slice: how long a signal may wait before it is acted on.
+SLICE_S = 0.1
+#: Wall seconds the recorder gets, after the bridge's last tick, to take every message of the run.
+DRAIN_TIMEOUT_S = 10.0
+#: Wall seconds without a new message after which the recorder is deemed to have taken everything.
+QUIET_S = 0.05
+
+
+def parse_nodes(text: str) -> list[str]:
+    """``a,b,c`` → node names, each known (NODE_CLASSES) and given once. Raises ValueError naming the bad one."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ValueError(f"--nodes: empty; allowed: a comma-separated list of {sorted(NODE_CLASSES)}")
+    for name in names:
+        if name not in NODE_CLASSES:
+            raise ValueError(f"--nodes: unknown node {name!r}; allowed: {sorted(NODE_CLASSES)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"--nodes: a node is listed twice in {names}")
+    return names
+
+
+def make_node(name: str) -> Node:
+    """An instance of the class that node `name`'s own executable runs."""
+    module, cls = NODE_CLASSES[name].split(":")
+    return getattr(importlib.import_module(module), cls)()
+
+
+class Container:
+    """The hosted nodes, in start order, on one EventsExecutor; `stop` completes on SIGINT/SIGTERM."""
+
+    def __init__(self) -> None:
+        self.nodes: dict[str, Node] = {}
+        self.stop: Future = Future()
+        self.executor = EventsExecutor()
+
+    def add(self, name: str) -> None:
+        """Construct node `name` (its parameters come from the process's --ros-args) and add it."""
+        node = make_node(name)
+        self.nodes[name] = node
+        self.executor.add_node(node)
+
+    def spin_until(self, done: Future, *, timeout_s: float | None = None) -> bool:
+        """Dispatch callbacks until `done` or `stop` completes (or `timeout_s` of wall time); True if `done`."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while not (done.done() or self.stop.done()):
+            if deadline is not None and time.monotonic() >= deadline:
+                return False
+            self.executor.spin_until_future_complete(done, timeout_sec=SLICE_S)
+        return done.done()
+
+    def run(self) -> None:
+        """Spin until the hosted bridge is done and the hosted recorder has its data, or until stopped."""
+        bridge = self.nodes.get("bridge")
+        if bridge is None:
+            self.spin_until(self.stop)
+            return
+        if not self.spin_until(bridge.finished):  # type: ignore[attr-defined]
+            return
+        recorder = self.nodes.get("recorder")
+        if recorder is not None:
+            self._drain(recorder, ticks=int(bridge.sim.k))  # type: ignore[attr-defined]
+
+    def _drain(self, recorder: Node, *, ticks: int) -> None:
+        """Spin until `recorder` holds `ticks` messages of every per-tick topic of the hosted graph, and then
+        until it takes nothing new for QUIET_S (the nodes' last /diagnostics, the bridge's loop statistics)."""
+        controller = (Controller.COMPUTED_TORQUE if "computed_torque_controller" in self.nodes
+                      else Controller.DECENTRALIZED)
+        realtime = getattr(self.nodes["bridge"], "cfg").mode.value == "realtime"
+        expected = per_tick_topics(controller, realtime=realtime)
+        never: Future = Future()
+        deadline = time.monotonic() + DRAIN_TIMEOUT_S
+
+        def counts() -> dict[str, int]:
+            return dict(recorder.counts)  # type: ignore[attr-defined]
+
+        while not self.stop.done() and time.monotonic() < deadline:
+            if all(counts().get(t, 0) >= ticks for t in expected):
+                break
+            self.executor.spin_until_future_complete(never, timeout_sec=0.01)
+        else:
+            short = {t: counts().get(t, 0) for t in expected if counts().get(t, 0) < ticks}
+            recorder.get_logger().warning(f"after {DRAIN_TIMEOUT_S:g} s the bag still misses ticks of {short} "
+                                          f"(expected {ticks} each)")
+            return
+        before = -1
+        while not self.stop.done() and time.monotonic() < deadline and sum(counts().values()) != before:
+            before = sum(counts().values())
+            self.executor.spin_until_future_complete(never, timeout_sec=QUIET_S)
+
+    def close(self) -> None:
+        """Destroy every node, last started first (the recorder finalizes its bag last)."""
+        self.executor.shutdown()
+        for node in reversed(list(self.nodes.values())):
+            node.destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``container``: host the ``--nodes`` until the run ends or a signal stops it."""
+    argv = list(sys.argv if args is None else args)
+    user_args = rclpy.utilities.remove_ros_args(argv)[1:]
+    parser = argparse.ArgumentParser(prog="container", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--nodes", required=True, help=f"comma-separated, in start order; of {sorted(NODE_CLASSES)}")
+    try:
+        names = parse_nodes(parser.parse_args(user_args).nodes)
+    except ValueError as exc:
+        print(f"container: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    container = Container()
+    code = 0
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        if not container.stop.done():
+            container.stop.set_result(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        for name in names:
+            container.add(name)
+        container.run()
+    except (MmError, ParameterException) as exc:  # a bad parameter of a hosted node: say which
+        print(f"container: invalid parameter: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        container.close()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
