@@ -54,15 +54,25 @@ def ns_to_s(ns: int) -> float:
 
 
 def _finite(values: Iterable[float], what: str) -> Array:
-    a = np.asarray(list(values), dtype=float)
-    if not np.all(np.isfinite(a)):
+    """`values` (a message's float sequence: array.array, list or tuple) as an array; MessageError if any is
+    not finite. Plain-float checks: on the 2- to 5-element arrays of these messages a numpy reduction costs more."""
+    a = np.array(values, dtype=float)
+    if not all(map(math.isfinite, a.tolist())):
         raise MessageError(f"{what} has a non-finite value: {a.tolist()}")
     return a
 
 
+def _finite_floats(values: tuple[float, ...], what: str) -> tuple[float, ...]:
+    """`values` as floats; MessageError if any is not finite."""
+    out = tuple(map(float, values))
+    if not all(map(math.isfinite, out)):
+        raise MessageError(f"{what} has a non-finite value: {list(out)}")
+    return out
+
+
 def yaw_from_quaternion(q: Quaternion, what: str = "orientation") -> float:
     """Yaw [rad] of a quaternion (z-up; roll and pitch ignored), checking it is finite and not degenerate."""
-    x, y, z, w = _finite((q.x, q.y, q.z, q.w), what)
+    x, y, z, w = _finite_floats((q.x, q.y, q.z, q.w), what)
     norm2 = x * x + y * y + z * z + w * w
     if not 0.25 < norm2 < 4.0:
         raise MessageError(f"{what} is not a unit quaternion (norm^2 = {norm2:.3g})")
@@ -83,7 +93,7 @@ def odometry_from_msg(msg: Odometry, *, frame_id: str, child_frame_id: str) -> t
         raise MessageError(f"frames {msg.header.frame_id!r} -> {msg.child_frame_id!r}; expected "
                            f"{frame_id!r} -> {child_frame_id!r}")
     p = msg.pose.pose.position
-    x, y = _finite((p.x, p.y), "pose position")
+    x, y = _finite_floats((p.x, p.y), "pose position")
     phi = yaw_from_quaternion(msg.pose.pose.orientation, "pose orientation")
     V = _finite((msg.twist.twist.linear.x, msg.twist.twist.angular.z), "twist [linear.x, angular.z]")
     return np.array([x, y, phi]), V
@@ -136,11 +146,12 @@ def platform_reference_from_msg(msg: MultiDOFJointTrajectory) -> PlatformReferen
     """The platform reference (x_r, y_r, phi_r, v_r, w_r, v_r_dot, w_r_dot) from /mm/reference/platform."""
     point = _multidof_point(msg, "platform reference")
     tr = point.transforms[0]
-    x, y = _finite((tr.translation.x, tr.translation.y), "platform reference translation")
+    x, y = _finite_floats((tr.translation.x, tr.translation.y), "platform reference translation")
     phi = yaw_from_quaternion(tr.rotation, "platform reference rotation")
-    v, w = _finite((point.velocities[0].linear.x, point.velocities[0].angular.z), "platform reference velocity")
-    v_dot, w_dot = _finite((point.accelerations[0].linear.x, point.accelerations[0].angular.z),
-                           "platform reference acceleration")
+    v, w = _finite_floats((point.velocities[0].linear.x, point.velocities[0].angular.z),
+                          "platform reference velocity")
+    v_dot, w_dot = _finite_floats((point.accelerations[0].linear.x, point.accelerations[0].angular.z),
+                                  "platform reference acceleration")
     if not v > 0.0:
         raise MessageError(f"platform reference v_r = {v}; eq. 17 needs v_r > 0")
     return PlatformReference(x_r=float(x), y_r=float(y), phi_r=phi, v_r=float(v), w_r=float(w), v_r_dot=float(v_dot),
