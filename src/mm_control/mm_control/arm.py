@@ -10,8 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from mm_description import kinematics as kin
-from mm_description.dynamics import Model, ModelTerms
+from mm_description.dynamics import V_DIM, Model, ModelTerms
 from numpy.typing import NDArray
 
 from mm_control.gains import ArmGains
@@ -36,19 +35,41 @@ def arm_errors(q_r: Array, q_r_dot: Array, arm_ref: ArmReference, K: Array) -> A
     return ArmErrors(e=e, e_dot=e_dot, r=e_dot + K @ e)
 
 
+def reference_motion(V_des: Array, V_des_dot: Array, errors: ArmErrors, arm_ref: ArmReference,
+                     K: Array) -> tuple[Array, Array]:
+    """The motion both torque laws feed forward, in the admissible velocities nu = [V, q_r_dot] (5,):
+
+    nu_ref = [V_des, q_r_des_dot + K e] [m/s, rad/s, rad/s], nu_ref_dot = [V_des_dot, q_r_des_ddot + K e_dot]
+    [m/s^2, rad/s^2, rad/s^2]. With eq. 22-23, q_r_des_dot + K e = q_r_dot + r and q_r_des_ddot + K e_dot
+    = q_r_ddot + r_dot: the measured arm motion shifted by the sliding surface.
+    """
+    nu_ref = np.concatenate((np.asarray(V_des, dtype=float), arm_ref.q_r_des_dot + K @ errors.e))
+    nu_ref_dot = np.concatenate((np.asarray(V_des_dot, dtype=float), arm_ref.q_r_des_ddot + K @ errors.e_dot))
+    return nu_ref, nu_ref_dot
+
+
+def reduced_model_force(terms: ModelTerms, nu_ref: Array, nu_ref_dot: Array) -> Array:
+    """M_bar nu_ref_dot + C_bar nu_ref + G_bar (5,) [N, N m, N m x3]: the reduced model (:class:`ModelTerms`) at
+    the measured state, driven along the reference motion of :func:`reference_motion`.
+
+    Its first two rows are the feedforward of eq. 25, S^T (C12 K e + M12 K (r - K e)) + M11_bar V_des_dot
+    + C11_bar V_des + f1_bar (eq. 24); its last three rows that of eq. 32, M22 K r + (C22 - M22 K) K e
+    + f2_bar + M21 S V_des_dot + (M21 S_dot + C21 S) V_des (eq. 31; K r - K K e = K e_dot).
+    """
+    return terms.M_bar @ nu_ref_dot + terms.C_bar @ nu_ref + terms.G_bar
+
+
 def arm_torque(terms: ModelTerms, *, V_des: Array, V_des_dot: Array, errors: ArmErrors, arm_ref: ArmReference,
                K: Array, K_dr: Array) -> Array:
     """Eq. 32: tau_r = M22 K r + (C22 - M22 K) K e + f2_bar + M21 S V_des_dot + M21 S_dot V_des + C21 S V_des
     + K_dr r, with f2_bar = C22 q_r_des_dot + M22 q_r_des_ddot + G2 (eq. 31) [N m].
 
     `terms`: the model at the measured state; `V_des`, `V_des_dot`: the platform's eq. 17 output and its
-    exact derivative. Closed loop: eq. 34.
+    exact derivative. Closed loop: eq. 34. Evaluated as the arm rows of :func:`reduced_model_force`
+    plus K_dr r (the same sum, regrouped).
     """
-    M22, C22 = terms.M22, terms.C22
-    e, r = errors.e, errors.r
-    f2_bar = C22 @ arm_ref.q_r_des_dot + M22 @ arm_ref.q_r_des_ddot + terms.G2
-    return (M22 @ K @ r + (C22 - M22 @ K) @ K @ e + f2_bar + terms.M21 @ terms.S @ V_des_dot
-            + terms.M21 @ terms.S_dot @ V_des + terms.C21 @ terms.S @ V_des + K_dr @ r)
+    nu_ref, nu_ref_dot = reference_motion(V_des, V_des_dot, errors, arm_ref, K)
+    return reduced_model_force(terms, nu_ref, nu_ref_dot)[V_DIM:] + K_dr @ errors.r
 
 
 @dataclass(frozen=True)
@@ -78,10 +99,9 @@ class ArmController:
         nu = np.asarray(nu, dtype=float)
         V_des = np.asarray(V_des, dtype=float)
         V_des_dot = np.asarray(V_des_dot, dtype=float)
-        errors = arm_errors(q[3:], nu[2:], arm_ref, self.arm.K)
+        errors = arm_errors(q[3:], nu[V_DIM:], arm_ref, self.arm.K)
         if terms is None:
-            q_dot = np.concatenate([kin.S(float(q[2]), self.model.params.d) @ nu[:2], nu[2:]])
-            terms = self.model.terms(q, q_dot)
+            terms = self.model.terms_nu(q, nu)
         tau_r = arm_torque(terms, V_des=V_des, V_des_dot=V_des_dot, errors=errors, arm_ref=arm_ref,
                            K=self.arm.K, K_dr=self.arm.K_dr)
-        return ArmOutput(tau_r=tau_r, errors=errors, z=nu[:2] - V_des, terms=terms)
+        return ArmOutput(tau_r=tau_r, errors=errors, z=nu[:V_DIM] - V_des, terms=terms)

@@ -48,9 +48,12 @@ def V2(terms: ModelTerms, r: Array) -> float:
 
 
 def V3(terms: ModelTerms, z: Array, r: Array) -> float:
-    """Eq. 38: V3 = x^T M x / 2 with x = [S z; -r] [J] (= V1 + V2 - r^T M21 S z, eq. 39)."""
-    x = np.concatenate([terms.S @ z, -np.asarray(r, dtype=float)])
-    return 0.5 * float(x @ terms.M @ x)
+    """Eq. 38: V3 = x^T M x / 2 with x = [S z; -r] [J] (= V1 + V2 - r^T M21 S z, eq. 39).
+
+    x = S_f [z; -r], so V3 = [z; -r]^T M_bar [z; -r] / 2 with the reduced inertia M_bar = S_f^T M S_f.
+    """
+    x_nu = np.concatenate((np.asarray(z, dtype=float), -np.asarray(r, dtype=float)))
+    return 0.5 * float(x_nu @ terms.M_bar @ x_nu)
 
 
 def D(z: Array, r: Array, K_dv: Array, K_dr: Array) -> float:

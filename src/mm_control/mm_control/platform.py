@@ -13,18 +13,35 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from mm_description import kinematics as kin
-from mm_description.dynamics import Model, ModelTerms
+from mm_description.dynamics import V_DIM, Model, ModelTerms
 from mm_description.params import RobotParams
 from numpy.typing import NDArray
 
-from mm_control.arm import ArmErrors, arm_errors
+from mm_control.arm import ArmErrors, arm_errors, reduced_model_force, reference_motion
 from mm_control.gains import ArmGains, KinematicGains, PlatformGains
 from mm_control.trajectory import ArmReference, PlatformReference, wrap_angle
 
 Array = NDArray[np.float64]
+
+
+def _kanayama_errors(x: float, y: float, phi: float, ref: PlatformReference) -> tuple[float, float, float]:
+    """Eq. 15 in plain floats (see :func:`kanayama_errors`)."""
+    c, s = math.cos(phi), math.sin(phi)
+    dx, dy = ref.x_r - x, ref.y_r - y
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(ref.phi_r - phi)
+
+
+def _kanayama_error_rates(xt: float, yt: float, pt: float, v: float, w: float, ref: PlatformReference,
+                          d: float) -> tuple[float, float, float]:
+    """The exact rates of eq. 15 in plain floats (see :func:`kanayama_error_rates`)."""
+    c, s = math.cos(pt), math.sin(pt)
+    return (w * yt - v + ref.v_r * c - d * ref.w_r * s,
+            -w * xt - d * w + ref.v_r * s + d * ref.w_r * c,
+            ref.w_r - w)
 
 
 def kanayama_errors(q_v: Array, ref: PlatformReference) -> Array:
@@ -32,10 +49,7 @@ def kanayama_errors(q_v: Array, ref: PlatformReference) -> Array:
 
     x~ along the robot's heading, y~ to its left, phi~ = phi_r - phi.
     """
-    x, y, phi = float(q_v[0]), float(q_v[1]), float(q_v[2])
-    c, s = math.cos(phi), math.sin(phi)
-    dx, dy = ref.x_r - x, ref.y_r - y
-    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(ref.phi_r - phi)])
+    return np.array(_kanayama_errors(float(q_v[0]), float(q_v[1]), float(q_v[2]), ref))
 
 
 def kanayama_error_rates(errors: Array, V: Array, ref: PlatformReference, *, d: float) -> Array:
@@ -47,13 +61,7 @@ def kanayama_error_rates(errors: Array, V: Array, ref: PlatformReference, *, d: 
     For d = 0 this is eq. 16 (Proposition 1); `d` [m] as in eq. 14.
     """
     xt, yt, pt = (float(a) for a in errors)
-    v, w = float(V[0]), float(V[1])
-    c, s = math.cos(pt), math.sin(pt)
-    return np.array([
-        w * yt - v + ref.v_r * c - d * ref.w_r * s,
-        -w * xt - d * w + ref.v_r * s + d * ref.w_r * c,
-        ref.w_r - w,
-    ])
+    return np.array(_kanayama_error_rates(xt, yt, pt, float(V[0]), float(V[1]), ref, d))
 
 
 @dataclass(frozen=True)
@@ -78,10 +86,8 @@ def kinematic_control(q_v: Array, V: Array, ref: PlatformReference, gains: Kinem
     need the measured V [m/s, rad/s]) and the reference accelerations v_r_dot, w_r_dot; it is what
     eq. 25 and 32 call V_d_dot. Needs v_r > 0 for the stability of eq. 19.
     """
-    errors = kanayama_errors(q_v, ref)
-    rates = kanayama_error_rates(errors, V, ref, d=d)
-    xt, yt, pt = errors
-    xt_dot, yt_dot, pt_dot = rates
+    xt, yt, pt = _kanayama_errors(float(q_v[0]), float(q_v[1]), float(q_v[2]), ref)
+    xt_dot, yt_dot, pt_dot = _kanayama_error_rates(xt, yt, pt, float(V[0]), float(V[1]), ref, d)
     c, s = math.cos(pt), math.sin(pt)
     v_r, w_r, v_r_dot, w_r_dot = ref.v_r, ref.w_r, ref.v_r_dot, ref.w_r_dot
     kx, k1, k2 = gains.kx, gains.k1, gains.k2
@@ -90,7 +96,8 @@ def kinematic_control(q_v: Array, V: Array, ref: PlatformReference, gains: Kinem
         kx * xt_dot + v_r_dot * c - v_r * s * pt_dot,
         w_r_dot + k1 * (v_r_dot * yt + v_r * yt_dot) + k2 * (v_r_dot * s + v_r * c * pt_dot),
     ])
-    return KinematicCommand(V_des=V_des, V_des_dot=V_des_dot, errors=errors, error_rates=rates)
+    return KinematicCommand(V_des=V_des, V_des_dot=V_des_dot, errors=np.array((xt, yt, pt)),
+                            error_rates=np.array((xt_dot, yt_dot, pt_dot)))
 
 
 @dataclass(frozen=True)
@@ -103,6 +110,15 @@ class PlatformTorque:
     z: Array
 
 
+@lru_cache(maxsize=8)
+def ST_B_v_inv(r: float, L: float) -> Array:
+    """(S^T B_v)^-1 = E^-T (2x2, constant; :func:`mm_description.kinematics.B_v`) for wheel radius `r` and half
+    track `L` [m]: tau_v = (S^T B_v)^-1 tau_v_bar. Read-only."""
+    inv = np.linalg.inv(kin.wheel_map(r, L).T)
+    inv.setflags(write=False)
+    return inv
+
+
 def platform_torque(terms: ModelTerms, *, V: Array, V_des: Array, V_des_dot: Array, arm_errors: ArmErrors,
                     arm_ref: ArmReference, K: Array, K_dv: Array, params: RobotParams) -> PlatformTorque:
     """Eq. 25 and tau_v = (S^T B_v)^-1 tau_v_bar.
@@ -112,14 +128,15 @@ def platform_torque(terms: ModelTerms, *, V: Array, V_des: Array, V_des_dot: Arr
     `terms`: the model at the measured state (q, q_dot); `arm_errors`: e, r of eq. 22 (r - K e = e_dot);
     `K` (3x3) [1/s], `K_dv` (2x2). The coupling S^T M12 r_dot of eq. 24 is not compensated (it is not
     measurable); eq. 27 keeps it in the closed loop.
+
+    Evaluated as the platform rows of :func:`mm_control.arm.reduced_model_force` minus K_dv z (the same sum,
+    regrouped).
     """
-    S = terms.S
-    e, r = arm_errors.e, arm_errors.r
-    z = np.asarray(V, dtype=float) - np.asarray(V_des, dtype=float)
-    f1_bar = S.T @ (terms.M12 @ arm_ref.q_r_des_ddot + terms.C12 @ arm_ref.q_r_des_dot + terms.G1)
-    tau_v_bar = (S.T @ (terms.C12 @ K @ e + terms.M12 @ K @ (r - K @ e))
-                 + terms.M11_bar @ V_des_dot + terms.C11_bar @ V_des + f1_bar - K_dv @ z)
-    return PlatformTorque(tau_v_bar=tau_v_bar, tau_v=kin.wheel_torques(tau_v_bar, params), z=z)
+    V_des = np.asarray(V_des, dtype=float)
+    z = np.asarray(V, dtype=float) - V_des
+    nu_ref, nu_ref_dot = reference_motion(V_des, V_des_dot, arm_errors, arm_ref, K)
+    tau_v_bar = reduced_model_force(terms, nu_ref, nu_ref_dot)[:V_DIM] - K_dv @ z
+    return PlatformTorque(tau_v_bar=tau_v_bar, tau_v=ST_B_v_inv(params.r, params.L) @ tau_v_bar, z=z)
 
 
 @dataclass(frozen=True)
@@ -155,11 +172,10 @@ class PlatformController:
         q = np.asarray(q, dtype=float)
         nu = np.asarray(nu, dtype=float)
         params = self.model.params
-        V = nu[:2]
+        V = nu[:V_DIM]
         command = kinematic_control(q[:3], V, platform_ref, self.kinematic, d=params.d)
-        errs = arm_errors(q[3:], nu[2:], arm_ref, self.arm.K)
-        q_dot = np.concatenate([kin.S(float(q[2]), params.d) @ V, nu[2:]])
-        terms = self.model.terms(q, q_dot)
+        errs = arm_errors(q[3:], nu[V_DIM:], arm_ref, self.arm.K)
+        terms = self.model.terms_nu(q, nu)
         torque = platform_torque(terms, V=V, V_des=command.V_des, V_des_dot=command.V_des_dot, arm_errors=errs,
                                  arm_ref=arm_ref, K=self.arm.K, K_dv=self.platform.K_dv, params=params)
         return PlatformOutput(command=command, torque=torque, arm_errors=errs, terms=terms)

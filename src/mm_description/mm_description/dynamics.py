@@ -20,6 +20,15 @@ paper's eq. 10, so M is symmetric positive definite (P1) and M_dot - 2C is skew 
 blocks); with zero wheel inertia it is the textbook 6-DoF model of the paper. The rolling
 constraints' forces vanish under P^T, the lateral one remains as A_v^T lambda.
 
+The control laws need the model only on the constraint manifold, q_dot = S_f nu with S_f = blockdiag(S, I3)
+and nu = [v, w, q_r_dot]. There Pinocchio's velocity is nu_8 = P S_f nu = Q nu with a constant Q
+(R3^T S = [[1, 0], [0, d], [0, 1]], T S = E), so the reduced model of eq. 9-11 and 28-31 is
+
+    M_bar = S_f^T M S_f = Q^T M_8 Q,   C_bar = S_f^T (M S_f_dot + C S_f) = Q^T C_8 Q,   G_bar = Q^T G_8
+
+(Q_dot = 0 removes the P_dot and S_dot products). :meth:`Model.terms` computes these at once and the
+six-coordinate M, C, G on first use.
+
 Why not a composite (PX, PY, RZ) root, which would make P's first block the identity: Pinocchio 4.1's
 ``computeCoriolisMatrix`` is wrong for composite joints (C_8 nu differs from RNEA's nonlinear effects
 by up to 0.27 N on this robot, where the planar and free-flyer roots agree to 1e-15).
@@ -28,7 +37,7 @@ by up to 0.27 N on this robot, where the planar and free-flyer roots agree to 1e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -45,23 +54,107 @@ Array = NDArray[np.float64]
 N = 6  #: number of generalized coordinates of the paper's model
 P_V = 3  #: platform coordinates [x, y, phi]
 M_R = 3  #: arm coordinates [q1, q2, q3]
+V_DIM = 2  #: platform admissible velocities V = [v, w]
+N_NU = V_DIM + M_R  #: admissible velocities nu = [v, w, q1_dot, q2_dot, q3_dot]
 
 
 @dataclass(frozen=True)
 class ModelTerms:
     """Every model quantity at one state (q, q_dot), as eq. 4 and eq. 10 name them.
 
-    `M` (6x6) [kg, kg m, kg m^2], `C` (6x6), `G` (6,) [N, N m], `B_v` (3x2) [1/m, -],
-    `S`, `S_dot` (3x2), `A_v` (1x3). Blocks are views: M11 = M[:3, :3], M12 = M[:3, 3:], ...
+    Computed at once: the model reduced to the admissible velocities nu = [V, q_r_dot] by
+    S_f = blockdiag(S, I3) (q_dot = S_f nu), which is what the control laws use,
+
+        `M_bar` = S_f^T M S_f (5x5),  `C_bar` = S_f^T (M S_f_dot + C S_f) (5x5),  `G_bar` = S_f^T G (5,),
+
+        M_bar = [[M11_bar, S^T M12], [M21 S, M22]],   C_bar = [[C11_bar, S^T C12], [M21 S_dot + C21 S, C22]],
+        G_bar = [S^T G1, G2]                                                       (eq. 9-11, 28-31)
+
+    [kg, kg m, kg m^2; N s, N m s; N, N m]. They come straight from Pinocchio's terms `M_8`, `C_8`, `G_8`
+    through the constant map Q = P S_f of :class:`Model` (M_bar = Q^T M_8 Q, C_bar = Q^T C_8 Q since
+    Q_dot = 0, G_bar = Q^T G_8).
+
+    Computed on first use: the six-coordinate `M` (6x6), `C` (6x6), `G` (6,) and their blocks
+    (M11 = M[:3, :3], M12 = M[:3, 3:], ...), `S`, `S_dot` (3x2), `B_v` (3x2) [1/m, -], `A_v` (1x3).
+    M22, C22 and G2 are the reduced model's arm blocks (the arm rows of S_f are the identity, so they
+    are the same numbers). `phi` [rad], `phi_dot` [rad/s]: the heading and yaw rate of the state.
     """
 
-    M: Array
-    C: Array
-    G: Array
-    S: Array
-    S_dot: Array
-    B_v: Array
-    A_v: Array
+    M_bar: Array
+    C_bar: Array
+    G_bar: Array
+    phi: float
+    phi_dot: float
+    M_8: Array = field(repr=False)
+    C_8: Array = field(repr=False)
+    G_8: Array = field(repr=False)
+    model: Model = field(repr=False, compare=False)
+
+    # -- the reduced model's blocks (no further computation) ---------------------------------------
+
+    @property
+    def M11_bar(self) -> Array:
+        """Reduced platform inertia S^T M11 S of eq. 10 (2x2) [kg, kg m^2]."""
+        return self.M_bar[:V_DIM, :V_DIM]
+
+    @property
+    def C11_bar(self) -> Array:
+        """Reduced platform Coriolis matrix S^T M11 S_dot + S^T C11 S of eq. 10 (2x2)."""
+        return self.C_bar[:V_DIM, :V_DIM]
+
+    @property
+    def M22(self) -> Array:
+        return self.M_bar[V_DIM:, V_DIM:]
+
+    @property
+    def C22(self) -> Array:
+        return self.C_bar[V_DIM:, V_DIM:]
+
+    @property
+    def G2(self) -> Array:
+        return self.G_bar[V_DIM:]
+
+    # -- the six-coordinate model, on first use -------------------------------------------------------
+
+    @cached_property
+    def _projection(self) -> tuple[Array, Array]:
+        return self.model.projection_at(self.phi, self.phi_dot)
+
+    @cached_property
+    def M(self) -> Array:
+        """M = P^T M_8 P (6x6)."""
+        P, _ = self._projection
+        return P.T @ (self.M_8 @ P)
+
+    @cached_property
+    def C(self) -> Array:
+        """C = P^T (M_8 P_dot + C_8 P) (6x6)."""
+        P, P_dot = self._projection
+        return P.T @ (self.M_8 @ P_dot + self.C_8 @ P)
+
+    @cached_property
+    def G(self) -> Array:
+        """G = P^T G_8 (6,)."""
+        P, _ = self._projection
+        return P.T @ self.G_8
+
+    @cached_property
+    def S(self) -> Array:
+        return kin.S(self.phi, self.model.params.d)
+
+    @cached_property
+    def S_dot(self) -> Array:
+        return kin.S_dot(self.phi, self.phi_dot, self.model.params.d)
+
+    @cached_property
+    def B_v(self) -> Array:
+        """B_v = T^T (3x2), T the wheel rows of P."""
+        P, _ = self._projection
+        return P[self.model._iv_wheels, :P_V].T.copy()
+
+    @cached_property
+    def A_v(self) -> Array:
+        return kin.A_v(self.phi, self.model.params.d)
 
     @property
     def M11(self) -> Array:
@@ -76,10 +169,6 @@ class ModelTerms:
         return self.M[P_V:, :P_V]
 
     @property
-    def M22(self) -> Array:
-        return self.M[P_V:, P_V:]
-
-    @property
     def C11(self) -> Array:
         return self.C[:P_V, :P_V]
 
@@ -92,26 +181,8 @@ class ModelTerms:
         return self.C[P_V:, :P_V]
 
     @property
-    def C22(self) -> Array:
-        return self.C[P_V:, P_V:]
-
-    @property
     def G1(self) -> Array:
         return self.G[:P_V]
-
-    @property
-    def G2(self) -> Array:
-        return self.G[P_V:]
-
-    @cached_property
-    def M11_bar(self) -> Array:
-        """Reduced platform inertia S^T M11 S of eq. 10 (2x2)."""
-        return self.S.T @ self.M11 @ self.S
-
-    @cached_property
-    def C11_bar(self) -> Array:
-        """Reduced platform Coriolis matrix S^T M11 S_dot + S^T C11 S of eq. 10 (2x2)."""
-        return self.S.T @ (self.M11 @ self.S_dot + self.C11 @ self.S)
 
 
 class Model:
@@ -143,11 +214,32 @@ class Model:
         )
         self.pin_data: pin.Data = m.createData()
         self._q8 = pin.neutral(m)
+        self._q8_buf = self._q8.copy()  # the hot path's configuration (overwritten by every terms call)
+        self._nu8_buf = np.zeros(m.nv)
         # nu = P q_dot: the arm rows are constant, the base and wheel rows depend on phi.
         self._P_buf = np.zeros((m.nv, N))
         self._P_dot_buf = np.zeros((m.nv, N))
         for k, i in enumerate(self._iv_arm):
             self._P_buf[i, P_V + k] = 1.0
+        # Q = P S_f maps the admissible velocities nu to Pinocchio's: R3^T S = [[1, 0], [0, d], [0, 1]] and
+        # T S = E S_pinv S = E for every phi, so Q is constant (test_dynamics checks Q = P S_f).
+        p = params
+        Q = np.zeros((m.nv, N_NU))
+        i = self._iv_base
+        Q[i, 0], Q[i + 1, 1], Q[i + 2, 1] = 1.0, p.d, 1.0
+        for idx, sign in zip(self._iv_wheels, (1.0, -1.0)):  # right, left: (v +- L w) / r
+            Q[idx, 0], Q[idx, 1] = 1.0 / p.r, sign * p.L / p.r
+        for k, i in enumerate(self._iv_arm):
+            Q[i, V_DIM + k] = 1.0
+        Q.setflags(write=False)
+        self.Q: Array = Q  #: nu_8 = Q nu (8x5), constant
+        self._QT = np.ascontiguousarray(Q.T)
+        self._iq_arm_slice = slice(self._iq_arm[0], self._iq_arm[0] + M_R)
+        if self._iq_arm != list(range(self._iq_arm[0], self._iq_arm[0] + M_R)):
+            raise ValueError(f"arm joints not contiguous in Pinocchio's q: {self._iq_arm}")
+        self._iv_arm_slice = slice(self._iv_arm[0], self._iv_arm[0] + M_R)
+        if self._iv_arm != list(range(self._iv_arm[0], self._iv_arm[0] + M_R)):
+            raise ValueError(f"arm joints not contiguous in Pinocchio's v: {self._iv_arm}")
 
     # -- conversions between the paper's coordinates and Pinocchio's ------------------------------
 
@@ -161,7 +253,11 @@ class Model:
 
     def projection(self, q: Array, q_dot: Array) -> tuple[Array, Array]:
         """P(q) and P_dot(q, q_dot) with nu = P q_dot (8x6 each); fresh arrays."""
-        self._fill_projection(float(q[2]), float(q_dot[2]))
+        return self.projection_at(float(q[2]), float(q_dot[2]))
+
+    def projection_at(self, phi: float, phi_dot: float) -> tuple[Array, Array]:
+        """P and P_dot at heading `phi` [rad] and yaw rate `phi_dot` [rad/s] (8x6 each); fresh arrays."""
+        self._fill_projection(phi, phi_dot)
         return self._P_buf.copy(), self._P_dot_buf.copy()
 
     def _fill_projection(self, phi: float, phi_dot: float) -> None:
@@ -190,30 +286,42 @@ class Model:
     # -- the model terms ---------------------------------------------------------------------------
 
     def terms(self, q: Array, q_dot: Array) -> ModelTerms:
-        """M, C, G, S, S_dot, B_v, A_v at (q, q_dot) [SI]."""
-        q = np.asarray(q, dtype=float)
-        q_dot = np.asarray(q_dot, dtype=float)
-        m, data = self.pin_model, self.pin_data
-        phi, phi_dot, d = float(q[2]), float(q_dot[2]), self.params.d
-        q8 = self.pin_q(q)
-        self._fill_projection(phi, phi_dot)
-        P, P_dot = self._P_buf, self._P_dot_buf
-        nu = P @ q_dot
-        M8 = pin.crba(m, data, q8)  # Pinocchio >= 3 fills both triangles
-        C8 = pin.computeCoriolisMatrix(m, data, q8, nu)
+        """M, C, G, S, S_dot, B_v, A_v and the reduced model at (q, q_dot) [SI]; any q_dot (6,).
+
+        Pinocchio's velocity is nu_8 = P q_dot: R3^T q_v_dot on the base, T q_v_dot = E S_pinv q_v_dot on
+        the wheels, q_r_dot on the arm (the rows of :meth:`_fill_projection`, applied in plain floats).
+        """
+        p = self.params
+        xd, yd, phi_dot, q1d, q2d, q3d = (float(a) for a in q_dot)
+        phi = float(q[2])
+        c, s = math.cos(phi), math.sin(phi)
+        v = c * xd + s * yd  # S_pinv q_v_dot
+        w = (p.d * (c * yd - s * xd) + phi_dot) / (1.0 + p.d * p.d)
+        nu8 = self._nu8_buf
+        i = self._iv_base
+        nu8[i], nu8[i + 1], nu8[i + 2] = v, c * yd - s * xd, phi_dot
+        i_R, i_L = self._iv_wheels
+        nu8[i_R], nu8[i_L] = (v + p.L * w) / p.r, (v - p.L * w) / p.r
+        nu8[self._iv_arm_slice] = (q1d, q2d, q3d)
+        return self._terms(q, phi, phi_dot, nu8)
+
+    def terms_nu(self, q: Array, nu: Array) -> ModelTerms:
+        """The same terms on the constraint manifold, q_dot = S_f(q) nu, from the admissible velocities
+        `nu` = [v, w, q1_dot, q2_dot, q3_dot] [m/s, rad/s] (5,): Pinocchio's velocity is then Q nu."""
+        return self._terms(q, float(q[2]), float(nu[1]), self.Q @ nu)
+
+    def _terms(self, q: Array, phi: float, phi_dot: float, nu8: Array) -> ModelTerms:
+        """Pinocchio's M_8, C_8 (at nu8), G_8 at the paper's q, and the reduced model Q^T (.) Q."""
+        m, data, QT = self.pin_model, self.pin_data, self._QT
+        q8 = self._q8_buf
+        i = self._iq_base
+        q8[i], q8[i + 1], q8[i + 2], q8[i + 3] = float(q[0]), float(q[1]), math.cos(phi), math.sin(phi)
+        q8[self._iq_arm_slice] = q[P_V:]
+        M8 = pin.crba(m, data, q8)  # Pinocchio >= 3 fills both triangles; returns a fresh array
+        C8 = pin.computeCoriolisMatrix(m, data, q8, nu8)
         G8 = pin.computeGeneralizedGravity(m, data, q8)
-        PT = P.T
-        S = kin.S(phi, d)
-        B_v = P[self._iv_wheels, :P_V].T.copy()  # B_v = T^T
-        return ModelTerms(
-            M=PT @ (M8 @ P),
-            C=PT @ (M8 @ P_dot + C8 @ P),
-            G=PT @ G8,
-            S=S,
-            S_dot=kin.S_dot(phi, phi_dot, d),
-            B_v=B_v,
-            A_v=kin.A_v(phi, d),
-        )
+        return ModelTerms(M_bar=QT @ M8 @ self.Q, C_bar=QT @ C8 @ self.Q, G_bar=QT @ G8, phi=phi,
+                          phi_dot=phi_dot, M_8=M8, C_8=C8, G_8=G8, model=self)
 
     def inverse_dynamics(self, q: Array, q_dot: Array, q_ddot: Array) -> Array:
         """M q_ddot + C q_dot + G computed through Pinocchio's RNEA on the full model, mapped by P^T.

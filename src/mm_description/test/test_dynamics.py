@@ -160,3 +160,43 @@ def test_forward_dynamics_inverts_inverse_dynamics() -> None:
     # what is left is a pure constraint force A^T lambda
     np.testing.assert_allclose(residual[3:], 0.0, atol=1e-12)
     np.testing.assert_allclose(S.T @ residual[:3], 0.0, atol=1e-12)
+
+
+def _S_f(phi: float, phi_dot: float, d: float) -> tuple[np.ndarray, np.ndarray]:
+    """S_f = blockdiag(S, I3) and its time derivative (6x5 each)."""
+    S_f, S_f_dot = np.zeros((6, 5)), np.zeros((6, 5))
+    S_f[:3, :2], S_f[3:, 2:] = kin.S(phi, d), np.eye(3)
+    S_f_dot[:3, :2] = kin.S_dot(phi, phi_dot, d)
+    return S_f, S_f_dot
+
+
+def test_pinocchio_velocity_map_Q_is_P_S_f_for_every_heading(model: Model) -> None:
+    for phi in np.linspace(-np.pi, np.pi, 9):
+        P, _ = model.projection_at(phi, 0.7)
+        np.testing.assert_allclose(P @ _S_f(phi, 0.7, model.params.d)[0], model.Q, atol=1e-14)
+
+
+def test_reduced_model_is_S_f_T_M_S_f_and_its_Coriolis_and_gravity(model: Model) -> None:
+    for q, q_dot in STATES:
+        nu = q_dot[1:]  # any admissible velocities
+        S_f, S_f_dot = _S_f(q[2], nu[1], model.params.d)
+        t = model.terms(q, S_f @ nu)
+        scale = np.abs(t.M).max() + np.abs(t.C).max() * (1.0 + np.abs(S_f_dot).max())
+        np.testing.assert_allclose(t.M_bar, S_f.T @ t.M @ S_f, atol=1e-14 * scale)
+        np.testing.assert_allclose(t.C_bar, S_f.T @ (t.M @ S_f_dot + t.C @ S_f), atol=1e-13 * scale)
+        np.testing.assert_allclose(t.G_bar, S_f.T @ t.G, atol=1e-14 * np.abs(t.G).max())
+        # the paper's blocks: M11_bar, C11_bar of eq. 10 and the arm's M22, C22, G2
+        np.testing.assert_allclose(t.M11_bar, t.S.T @ t.M11 @ t.S, atol=1e-14 * scale)
+        np.testing.assert_allclose(t.C11_bar, t.S.T @ (t.M11 @ t.S_dot + t.C11 @ t.S), atol=1e-13 * scale)
+        np.testing.assert_allclose(t.M22, t.M[3:, 3:], atol=1e-15 * scale)
+        np.testing.assert_allclose(t.C22, t.C[3:, 3:], atol=1e-15 * scale)
+        np.testing.assert_allclose(t.G2, t.G[3:], atol=1e-15 * np.abs(t.G).max())
+
+
+def test_terms_from_admissible_velocities_are_the_terms_at_S_f_nu(model: Model) -> None:
+    for q, q_dot in STATES:
+        nu = q_dot[1:]
+        a, b = model.terms_nu(q, nu), model.terms(q, model.q_dot(q, nu))
+        for name in ("M_bar", "C_bar", "G_bar", "M", "C", "G", "S", "S_dot", "B_v", "A_v"):
+            x, y = getattr(a, name), getattr(b, name)
+            np.testing.assert_allclose(x, y, atol=1e-13 * (1.0 + np.abs(y).max()), err_msg=name)
