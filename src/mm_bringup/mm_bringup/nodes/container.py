@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import time
@@ -150,13 +151,14 @@ class Container:
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``container``: host the ``--nodes`` until the run ends or a signal stops it."""
     argv = list(sys.argv if args is None else args)
+    prog = os.path.basename(argv[0]) if argv else "container"
     user_args = rclpy.utilities.remove_ros_args(argv)[1:]
-    parser = argparse.ArgumentParser(prog="container", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument("--nodes", required=True, help=f"comma-separated, in start order; of {sorted(NODE_CLASSES)}")
     try:
         names = parse_nodes(parser.parse_args(user_args).nodes)
     except ValueError as exc:
-        print(f"container: {exc}", file=sys.stderr)
+        print(f"{prog}: {exc}", file=sys.stderr)
         return 2
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     container = Container()
@@ -173,7 +175,7 @@ def main(args: Sequence[str] | None = None) -> int:
             container.add(name)
         container.run()
     except (MmError, ParameterException) as exc:  # a bad parameter of a hosted node: say which
-        print(f"container: invalid parameter: {exc}", file=sys.stderr)
+        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr)
         code = 2
     finally:
         container.close()

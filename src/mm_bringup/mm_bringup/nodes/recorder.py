@@ -29,7 +29,11 @@ Parameters (read at start, read-only):
   ``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the working directory, as ``ros2 bag record`` names it.
 - ``topics.<default name with '/' as '.'>`` (string), e.g. ``topics.ground_truth.odom``: the
   name to record that contract topic under; ``""`` skips it (not allowed for the clock).
-- ``chunk_size`` (int, [B], 1024 .. 64 MiB, default 256 KiB).
+- ``chunk_size`` (int, [B], 1024 .. 64 MiB, default 4 MiB). The MCAP writer keeps one chunk index
+  (about 1 kB here) per closed chunk in memory until it writes the summary at the end, so the
+  recorder's memory grows by that much per chunk: at 256 KiB, a 500 Hz run closed about 6 chunks
+  per second of sim time (about 15 B per tick, 27 MB over an hour); at 4 MiB the flush period
+  closes most chunks (about one per second of wall time).
 - ``flush_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
 - ``diagnostics_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
 - ``queue_depth`` (int, [messages], 1 .. 100000, default 1000): history depth of each
@@ -46,24 +50,20 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from mm_bringup.bag import BagWriter, QosProfile
 from mm_bringup.nodes import message_class
 from mm_description import topics
-from mm_description.errors import ConfigError, MmError
+from mm_description.errors import ConfigError
 from mm_description.topics import Durability, Topic
 
 NODE_NAME = "recorder"
@@ -90,7 +90,7 @@ class RecorderConfig:
 
     output: str
     topic_names: tuple[tuple[Topic, str], ...]
-    chunk_size: int = 256 * 1024
+    chunk_size: int = 4 * 1024 * 1024
     flush_period: float = 1.0
     diagnostics_period: float = 1.0
     queue_depth: int = 1000
@@ -128,6 +128,9 @@ class Recorder(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(NODE_NAME, **kwargs)  # type: ignore[arg-type]
+        # Sim time by default; a command-line or params-file value (or a constructor override) wins.
+        if "use_sim_time" not in self._parameter_overrides:
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self._writer: BagWriter | None = None
         self.config = self._read_parameters()
         self._clock_ns = 0
@@ -197,31 +200,31 @@ class Recorder(Node):
             topic_names.append((topic, str(name)))
         chunk_size = declare(
             "chunk_size",
-            256 * 1024,
+            RecorderConfig.chunk_size,
             "MCAP chunk size [bytes]: a chunk is closed when its messages reach it.",
             integer_range=[IntegerRange(from_value=1024, to_value=64 * 1024 * 1024, step=0)],
         )
         flush_period = declare(
             "flush_period",
-            1.0,
+            RecorderConfig.flush_period,
             "Wall-clock period [s] of closing the chunk in progress; bounds what a SIGKILL loses.",
             floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)],
         )
         diagnostics_period = declare(
             "diagnostics_period",
-            1.0,
+            RecorderConfig.diagnostics_period,
             "Wall-clock period [s] of the per-topic counts published on /diagnostics.",
             floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)],
         )
         queue_depth = declare(
             "queue_depth",
-            1000,
+            RecorderConfig.queue_depth,
             "History depth [messages] of each subscription (keep-last), against bursts.",
             integer_range=[IntegerRange(from_value=1, to_value=100_000, step=0)],
         )
         compression = declare(
             "compression",
-            "zstd",
+            RecorderConfig.compression,
             "MCAP chunk compression: zstd | lz4 | none.",
             additional_constraints="one of: zstd, lz4, none",
         )
@@ -307,43 +310,16 @@ class Recorder(Node):
         super().destroy_node()
 
 
-def _mentions_use_sim_time(argv: Sequence[str]) -> bool:
-    """True if the command line sets ``use_sim_time`` itself (then it is left alone).
-
-    A ``--params-file`` is not looked into: this node's default (true) wins over a file's value.
-    """
-    return any("use_sim_time" in arg for arg in argv)
-
-
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``recorder``: record until SIGINT/SIGTERM, then finalize the bag."""
+    """Console script ``recorder``: record until SIGINT/SIGTERM, then finalize the bag.
+
+    The recorder is a :mod:`mm_bringup.nodes.container` hosting this one node: rclpy's C++
+    EventsExecutor, and the signals handled by the container (the executor stops between two
+    callbacks, then the bag is finalized with everything taken), not by rclpy."""
+    from mm_bringup.nodes.container import main as container_main  # noqa: PLC0415 - container imports this module
+
     argv = list(sys.argv if args is None else args)
-    # rclpy's handlers turn SIGINT and SIGTERM into a context shutdown: spin() returns by
-    # ExternalShutdownException and the bag is finalized below.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.ALL)
-    overrides = [] if _mentions_use_sim_time(argv) else [Parameter("use_sim_time", value=True)]
-    node: Recorder | None = None
-    code = 0
-    try:
-        node = Recorder(parameter_overrides=overrides)
-        # rclpy's SingleThreadedExecutor, not the EventsExecutor the other nodes use: with the
-        # EventsExecutor a SIGINT lost whole topics from the finalized bag (tests/test_recorder_node.py).
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A signal can shut the context down while the executor builds its wait set; rcl then
-        # reports an invalid context (RCLError) instead of ExternalShutdownException.
-        if rclpy.ok():
-            raise
-    except (MmError, ParameterException) as exc:  # invalid parameter: fail at start, say why
-        print(f"recorder: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return container_main([argv[0] if argv else NODE_NAME, "--nodes", NODE_NAME, *argv[1:]])
 
 
 if __name__ == "__main__":
