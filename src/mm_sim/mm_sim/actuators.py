@@ -11,15 +11,15 @@ exact-model plant see the same discrete actuator.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
-from numpy.typing import NDArray
 
 from mm_description.params import RobotParams
 from mm_sim.config import ActuatorConfig
 
-Array = NDArray[np.float64]
-
-N_ACTUATORS = 5
+N_WHEELS, N_SERVOS = 2, 3
+N_ACTUATORS = N_WHEELS + N_SERVOS
 
 
 class Actuators:
@@ -27,58 +27,68 @@ class Actuators:
 
     `params`: the limits and friction coefficients (``wheel_*``, ``servo_*`` fields).
     :attr:`saturations`: how many (actuator, physics step) pairs had their command clipped.
+
+    The plants call :meth:`joint_torque` once per physics step on five numbers, so the model works on
+    plain floats (sequences in, lists out): numpy's per-call overhead on 5-vectors cost more than the
+    arithmetic. The one exception is tanh, taken from numpy (``np.tanh``) so that the numbers are those
+    of the vectorized model this replaced, to the last bit (``math.tanh`` differs by up to 3 ulp).
     """
 
     def __init__(self, params: RobotParams, config: ActuatorConfig) -> None:
         self.config = config
-        w, s = (0, 1), (2, 3, 4)
-        self.stall = np.empty(N_ACTUATORS)
-        self.omega_0 = np.empty(N_ACTUATORS)
-        self.viscous = np.zeros(N_ACTUATORS)
-        self.coulomb = np.zeros(N_ACTUATORS)
-        self.stall[list(w)] = params.wheel_torque_limit
-        self.stall[list(s)] = params.servo_torque_limit
-        self.omega_0[list(w)] = params.wheel_speed_limit
-        self.omega_0[list(s)] = params.servo_speed_limit
-        if config.viscous:
-            self.viscous[list(w)] = params.wheel_viscous
-            self.viscous[list(s)] = params.servo_viscous
-        if config.coulomb:
-            self.coulomb[list(w)] = params.wheel_coulomb
-            self.coulomb[list(s)] = params.servo_coulomb
-        self._any_friction = bool(config.viscous or config.coulomb)
+        def per_actuator(wheel: float, servo: float, enabled: bool = True) -> tuple[float, ...]:
+            return (wheel,) * N_WHEELS + (servo,) * N_SERVOS if enabled else (0.0,) * N_ACTUATORS
+
+        self.stall = per_actuator(params.wheel_torque_limit, params.servo_torque_limit)  # T_s [N m]
+        self.omega_0 = per_actuator(params.wheel_speed_limit, params.servo_speed_limit)  # no-load speed [rad/s]
+        self.viscous = per_actuator(params.wheel_viscous, params.servo_viscous, config.viscous)  # b [N m s/rad]
+        self.coulomb = per_actuator(params.wheel_coulomb, params.servo_coulomb, config.coulomb)  # tau_c [N m]
+        self._saturate = bool(config.torque_saturation or config.speed_saturation)
+        self._speed_saturation = bool(config.speed_saturation)
+        self._viscous = bool(config.viscous)
+        self._coulomb = bool(config.coulomb)
         self._inv_scale = 1.0 / config.coulomb_velocity_scale
         self.saturations = 0
 
-    def motor_torque(self, tau_cmd: Array, omega: Array) -> Array:
-        """Torque the motors deliver [N m] for the commanded `tau_cmd` at rates `omega` [rad/s].
+    def motor_torque(self, tau_cmd: Sequence[float], omega: Sequence[float]) -> list[float]:
+        """Torque the motors deliver [N m] for the commanded `tau_cmd` at rates `omega` [rad/s] (5 each).
 
         Torque saturation clips to +-stall; speed saturation clips to the DC-motor envelope
         [-T_s (1 + omega/omega_0), T_s (1 - omega/omega_0)] intersected with +-T_s. Clipped
         actuators are counted in :attr:`saturations`.
         """
-        c = self.config
-        if not (c.torque_saturation or c.speed_saturation):
-            return tau_cmd
-        if c.speed_saturation:
-            ratio = omega / self.omega_0
-            hi = np.minimum(self.stall * (1.0 - ratio), self.stall)
-            lo = np.maximum(-self.stall * (1.0 + ratio), -self.stall)
-        else:
-            hi, lo = self.stall, -self.stall
-        tau = np.minimum(np.maximum(tau_cmd, lo), hi)
-        clipped = int(np.count_nonzero(tau != tau_cmd))
-        if clipped:
-            self.saturations += clipped
+        if not self._saturate:
+            return [float(c) for c in tau_cmd]
+        speed_saturation = self._speed_saturation
+        tau: list[float] = []
+        for cmd, w, T_s, omega_0 in zip(tau_cmd, omega, self.stall, self.omega_0):
+            hi, lo = T_s, -T_s
+            if speed_saturation:  # back-EMF: less torque in the direction of motion, T_s (1 -+ omega/omega_0)
+                ratio = w / omega_0
+                if ratio > 0.0:
+                    hi = T_s * (1.0 - ratio)
+                elif ratio < 0.0:
+                    lo = -T_s * (1.0 + ratio)
+            clipped = lo if cmd < lo else cmd  # max(cmd, lo), then min(., hi)
+            if clipped > hi:
+                clipped = hi
+            if clipped != cmd:
+                self.saturations += 1
+            tau.append(float(clipped))
         return tau
 
-    def friction(self, omega: Array) -> Array:
+    def friction(self, omega: Sequence[float]) -> list[float]:
         """Friction torque on each joint [N m] (opposes motion): -b omega - tau_c tanh(omega / omega_s)."""
-        if not self._any_friction:
-            return np.zeros(N_ACTUATORS)
-        return -self.viscous * omega - self.coulomb * np.tanh(omega * self._inv_scale)
+        if self._coulomb:
+            th = np.tanh([w * self._inv_scale for w in omega]).tolist()
+            return [-b * w - tau_c * t for b, w, tau_c, t in zip(self.viscous, omega, self.coulomb, th)]
+        if self._viscous:
+            return [-b * w for b, w in zip(self.viscous, omega)]
+        return [0.0] * N_ACTUATORS
 
-    def joint_torque(self, tau_cmd: Array, omega: Array) -> tuple[Array, Array]:
+    def joint_torque(self, tau_cmd: Sequence[float], omega: Sequence[float]) -> tuple[list[float], list[float]]:
         """(motor torque, net joint torque = motor torque + friction) [N m] for one physics step."""
         tau_m = self.motor_torque(tau_cmd, omega)
-        return tau_m, tau_m + self.friction(omega)
+        if not (self._viscous or self._coulomb):
+            return tau_m, tau_m
+        return tau_m, [t + f for t, f in zip(tau_m, self.friction(omega))]

@@ -55,11 +55,12 @@ class ModelPlant:
 
     def step(self, tau_wheels: Array, tau_arm: Array, dt: float) -> None:
         n = substeps(dt, self.physics_dt)
-        tau_cmd = np.concatenate([np.asarray(tau_wheels, dtype=float), np.asarray(tau_arm, dtype=float)])
+        tau_cmd = [float(v) for v in (*tau_wheels, *tau_arm)]  # [R, L, q1, q2, q3] [N m]
         h = self.physics_dt
         for _ in range(n):
             q, nu, th = self._q, self._nu, self._theta
-            self._tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, self._rates(nu))
+            tau_m, tau_joint_list = self.actuators.joint_torque(tau_cmd, self._rates(nu).tolist())
+            self._tau_m, tau_joint = np.array(tau_m), np.array(tau_joint_list)
             k1 = self._f(q, nu, tau_joint)
             k2 = self._f(q + 0.5 * h * k1[0], nu + 0.5 * h * k1[1], tau_joint)
             k3 = self._f(q + 0.5 * h * k2[0], nu + 0.5 * h * k2[1], tau_joint)

@@ -96,7 +96,7 @@ class PyBulletPlant:
         except Exception:
             pb.disconnect(self._cid)
             raise
-        self._tau_m = np.zeros(5)
+        self._tau_m: list[float] = [0.0] * 5  # motor torques of the last physics step [N m]
         self._k = 0
         self._phi = 0.0
 
@@ -140,7 +140,8 @@ class PyBulletPlant:
         for name in CASTER_LINKS:
             pb.changeDynamics(self.body, link_index[name], lateralFriction=0.0, rollingFriction=0.0,
                               spinningFriction=0.0, physicsClientId=c)
-        self._com_offset = np.array(pb.getDynamicsInfo(self.body, -1, physicsClientId=c)[3])
+        # the base's centre of mass from C, in the base frame [m]
+        self._com_offset: tuple[float, float, float] = tuple(pb.getDynamicsInfo(self.body, -1, physicsClientId=c)[3])
         self.rotors: int | None = None
         if self._armature:
             self._build_rotors()
@@ -193,47 +194,56 @@ class PyBulletPlant:
                 pb.resetJointState(self.rotors, k, float(q0[3 + k]), float(nu0[2 + k]), physicsClientId=c)
         self._phi = phi
         self._k = 0
-        self._tau_m = np.zeros(5)
+        self._tau_m = [0.0] * 5
 
     def step(self, tau_wheels: Array, tau_arm: Array, dt: float) -> None:
+        # Per physics step: the joint rates (one getJointStates), the actuator model on plain floats,
+        # the joint torques (one setJointMotorControlArray), the step. stepSimulation is most of it.
         n = substeps(dt, self.physics_dt)
-        c, body, act = self._cid, self.body, self._act
-        tau_cmd = np.array([tau_wheels[0], tau_wheels[1], tau_arm[0], tau_arm[1], tau_arm[2]], dtype=float)
+        c, body, act, actuators = self._cid, self.body, self._act, self.actuators
+        tau_cmd = [float(v) for v in (*tau_wheels, *tau_arm)]  # [R, L, q1, q2, q3] [N m]
         torque = pb.TORQUE_CONTROL
+        tau_m = self._tau_m
         for _ in range(n):
-            omega = np.array([s[1] for s in pb.getJointStates(body, act, physicsClientId=c)])
-            self._tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, omega)
-            pb.setJointMotorControlArray(body, act, torque, forces=tau_joint.tolist(), physicsClientId=c)
+            omega = [s[1] for s in pb.getJointStates(body, act, physicsClientId=c)]
+            tau_m, tau_joint = actuators.joint_torque(tau_cmd, omega)
+            pb.setJointMotorControlArray(body, act, torque, forces=tau_joint, physicsClientId=c)
             pb.stepSimulation(physicsClientId=c)
+        self._tau_m = tau_m
         self._k += n
 
     def state(self) -> Truth:
         c = self._cid
         pos, orn = pb.getBasePositionAndOrientation(self.body, physicsClientId=c)
         lin, ang = pb.getBaseVelocity(self.body, physicsClientId=c)
-        R = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        offset = R @ self._com_offset
-        p_C = np.array(pos) - offset
-        omega = np.array(ang)
-        v_C = np.array(lin) - np.cross(omega, offset)
-        yaw = math.atan2(R[1, 0], R[0, 0])
+        R = pb.getMatrixFromQuaternion(orn)  # base frame -> world, row-major 3x3
+        ox, oy, oz = self._com_offset
+        # offset = R com_offset: from C to the base's centre of mass, in the world [m]
+        offset = (R[0] * ox + R[1] * oy + R[2] * oz, R[3] * ox + R[4] * oy + R[5] * oz,
+                  R[6] * ox + R[7] * oy + R[8] * oz)
+        x_C, y_C = pos[0] - offset[0], pos[1] - offset[1]
+        # v_C = v_com - omega x offset (the z component is not needed)
+        wx, wy, wz = ang
+        vx_C = lin[0] - (wy * offset[2] - wz * offset[1])
+        vy_C = lin[1] - (wz * offset[0] - wx * offset[2])
+        yaw = math.atan2(R[3], R[0])
         self._phi += math.remainder(yaw - self._phi, 2.0 * math.pi)  # continuous heading
         phi = self._phi
         cphi, sphi = math.cos(phi), math.sin(phi)
         joints = pb.getJointStates(self.body, self._act, physicsClientId=c)
-        angles = np.array([s[0] for s in joints])
-        rates = np.array([s[1] for s in joints])
-        if not (np.isfinite(p_C).all() and np.isfinite(angles).all() and np.isfinite(rates).all()):
+        angles = [s[0] for s in joints]
+        rates = [s[1] for s in joints]
+        if not all(map(math.isfinite, (x_C, y_C, *angles, *rates))):
             raise PlantError(f"PyBullet state became non-finite at t = {self._k * self.physics_dt:.6f} s")
         return Truth(
             t=self._k * self.physics_dt,
-            q=np.array([p_C[0], p_C[1], phi, angles[2], angles[3], angles[4]]),
-            V=np.array([cphi * v_C[0] + sphi * v_C[1], float(omega[2])]),
-            q_r_dot=rates[2:].copy(),
-            wheel_angles=angles[:2].copy(),
-            wheel_rates=rates[:2].copy(),
-            tau_motor=self._tau_m.copy(),
-            lateral_speed=-sphi * v_C[0] + cphi * v_C[1] - self.params.d * float(omega[2]),
+            q=np.array([x_C, y_C, phi, angles[2], angles[3], angles[4]]),
+            V=np.array([cphi * vx_C + sphi * vy_C, wz]),
+            q_r_dot=np.array(rates[2:]),
+            wheel_angles=np.array(angles[:2]),
+            wheel_rates=np.array(rates[:2]),
+            tau_motor=np.array(self._tau_m),
+            lateral_speed=-sphi * vx_C + cphi * vy_C - self.params.d * wz,
         )
 
     @property

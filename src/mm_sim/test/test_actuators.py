@@ -1,0 +1,70 @@
+"""The actuator model: the DC-motor torque-speed envelope, friction, and their vectorized definition."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mm_description.params import PAPER
+from mm_sim.actuators import Actuators
+from mm_sim.config import ActuatorConfig
+
+STALL = np.array([PAPER.wheel_torque_limit] * 2 + [PAPER.servo_torque_limit] * 3)
+OMEGA_0 = np.array([PAPER.wheel_speed_limit] * 2 + [PAPER.servo_speed_limit] * 3)
+VISCOUS = np.array([PAPER.wheel_viscous] * 2 + [PAPER.servo_viscous] * 3)
+COULOMB = np.array([PAPER.wheel_coulomb] * 2 + [PAPER.servo_coulomb] * 3)
+
+
+def _vectorized(tau_cmd: np.ndarray, omega: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """The model as numpy on 5-vectors (the definition the per-float code must reproduce bit for bit)."""
+    ratio = omega / OMEGA_0
+    hi = np.minimum(STALL * (1.0 - ratio), STALL)
+    lo = np.maximum(-STALL * (1.0 + ratio), -STALL)
+    tau_m = np.minimum(np.maximum(tau_cmd, lo), hi)
+    return tau_m, tau_m + (-VISCOUS * omega - COULOMB * np.tanh(omega * (1.0 / scale)))
+
+
+def test_float_model_equals_the_vectorized_model_bit_for_bit() -> None:
+    cfg = ActuatorConfig()
+    act = Actuators(PAPER, cfg)
+    rng = np.random.default_rng(3)
+    clipped = 0
+    for k in range(3000):
+        tau_cmd = rng.normal(0.0, 1.0, 5) * STALL
+        omega = rng.normal(0.0, 1.5, 5) * OMEGA_0  # beyond the no-load speed too (lo > hi for ratio < -2)
+        if k % 10 == 0:
+            omega[:] = 0.0
+        tau_m, tau_joint = act.joint_torque(tau_cmd.tolist(), omega.tolist())
+        ref_m, ref_joint = _vectorized(tau_cmd, omega, cfg.coulomb_velocity_scale)
+        np.testing.assert_array_equal(tau_m, ref_m)
+        np.testing.assert_array_equal(tau_joint, ref_joint)
+        clipped += int(np.count_nonzero(ref_m != tau_cmd))
+    assert act.saturations == clipped > 0
+
+
+def test_speed_envelope_limits_torque_in_the_direction_of_motion() -> None:
+    act = Actuators(PAPER, ActuatorConfig(viscous=False, coulomb=False))
+    half = 0.5 * OMEGA_0
+    tau_m, _ = act.joint_torque((10.0,) * 5, half.tolist())
+    np.testing.assert_allclose(tau_m, 0.5 * STALL)  # T_s (1 - omega / omega_0)
+    tau_m, _ = act.joint_torque((-10.0,) * 5, half.tolist())
+    np.testing.assert_allclose(tau_m, -STALL)  # braking: the full stall torque
+    tau_m, _ = act.joint_torque((0.1,) * 5, (0.0,) * 5)
+    assert tau_m == [0.1] * 5 and act.saturations == 10
+
+
+def test_friction_opposes_motion_and_vanishes_at_rest() -> None:
+    act = Actuators(PAPER, ActuatorConfig(torque_saturation=False, speed_saturation=False))
+    assert act.friction((0.0,) * 5) == [0.0] * 5
+    f = np.array(act.friction((1.0, -1.0, 2.0, -2.0, 0.5)))
+    assert np.all(f * np.array([1.0, -1.0, 2.0, -2.0, 0.5]) < 0.0)
+    tau_m, tau_joint = act.joint_torque((0.3,) * 5, (1.0,) * 5)
+    assert tau_m == [0.3] * 5
+    np.testing.assert_allclose(tau_joint, 0.3 - VISCOUS - COULOMB * np.tanh(1.0 / 0.05), rtol=1e-15)
+
+
+def test_no_effects_pass_the_command_through() -> None:
+    act = Actuators(PAPER, ActuatorConfig(viscous=False, coulomb=False, torque_saturation=False,
+                                          speed_saturation=False))
+    tau_m, tau_joint = act.joint_torque((100.0, -1.0, 0.0, 2.0, 3.0), (50.0,) * 5)
+    assert tau_m == tau_joint == [100.0, -1.0, 0.0, 2.0, 3.0]
+    assert act.saturations == 0
