@@ -15,12 +15,13 @@
   through the same filter.
 
 With the ``ideal`` settings (0 counts, exact velocity, truth odometry) the measurement is the truth.
-Pure numpy.
+Pure Python on floats (the measurement carries numpy arrays).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,22 +55,28 @@ class Measurement:
 
 
 class LowPass:
-    """First-order low-pass y += a (x - y), a = dt / (tau + dt), on a vector; starts at 0."""
+    """First-order low-pass y += a (x - y), a = dt / (tau + dt), on a few floats; starts at 0."""
 
     def __init__(self, size: int, *, tau_s: float, dt: float) -> None:
         self.a = dt / (tau_s + dt)
-        self.y = np.zeros(size)
+        self.y = [0.0] * size
 
-    def __call__(self, x: Array) -> Array:
-        self.y = self.y + self.a * (x - self.y)
+    def __call__(self, x: Sequence[float]) -> list[float]:
+        a = self.a
+        self.y = [y + a * (v - y) for v, y in zip(x, self.y)]
         return self.y
+
+    def reset(self) -> None:
+        """Back to 0."""
+        self.y = [0.0] * len(self.y)
 
 
 class Microcontrollers:
     """Quantization, velocity estimation and dead reckoning for one run.
 
     `config`: see :class:`~mm_sim.config.SensorConfig`. `dt`: control (sampling) period [s].
-    Call :meth:`reset` with the initial truth, then :meth:`sample` once per tick.
+    Call :meth:`reset` with the initial truth, then :meth:`sample` once per tick. The arithmetic is on
+    plain floats (a handful of numbers per tick); the :class:`Measurement` carries arrays.
     """
 
     def __init__(self, params: RobotParams, config: SensorConfig, *, dt: float) -> None:
@@ -81,63 +88,70 @@ class Microcontrollers:
         self._exact_velocity = config.velocity is VelocityEstimate.EXACT
         self._encoder_odometry = config.odometry is OdometrySource.ENCODERS
         self._started = False
-        self._prev_angles = np.zeros(5)
-        self._prev_wheels = np.zeros(2)
+        self._prev_angles = [0.0] * 5
+        self._prev_wheels = [0.0] * 2
         self._joint_filter = LowPass(5, tau_s=config.velocity_filter_tau_s, dt=self.dt)
         self._twist_filter = LowPass(2, tau_s=config.velocity_filter_tau_s, dt=self.dt)
-        self._G = np.zeros(2)
+        self._G = (0.0, 0.0)
         self._phi = 0.0
 
-    def _wheels(self, theta: Array) -> tuple[Array, tuple[int, int] | None]:
-        if not self._wheel_count:
-            return theta.copy(), None
-        counts = (math.floor(theta[0] / self._wheel_count), math.floor(theta[1] / self._wheel_count))
-        return np.array(counts, dtype=float) * self._wheel_count, counts
+    def _wheels(self, theta: Sequence[float]) -> tuple[list[float], tuple[int, int] | None]:
+        """Reported wheel angles [rad] and raw counts (None when exact) for the true angles `theta` [rad]."""
+        count = self._wheel_count
+        if not count:
+            return [float(v) for v in theta], None
+        counts = (math.floor(theta[0] / count), math.floor(theta[1] / count))
+        return [counts[0] * count, counts[1] * count], counts
 
-    def _servos(self, q_r: Array) -> Array:
-        if not self._servo_count:
-            return q_r.copy()
-        return np.round(q_r / self._servo_count) * self._servo_count
+    def _servos(self, q_r: Sequence[float]) -> list[float]:
+        """Reported arm angles [rad] for the true `q_r` [rad]: the nearest count (round half to even)."""
+        count = self._servo_count
+        if not count:
+            return [float(v) for v in q_r]
+        return [round(q / count) * count for q in q_r]
 
     def reset(self, truth: Truth) -> None:
         """Start the counters and the dead reckoning at the true initial state."""
-        wheels, _ = self._wheels(truth.wheel_angles)
+        wheels, _ = self._wheels(truth.wheel_angles.tolist())
         self._started = True
         self._prev_wheels = wheels
-        self._prev_angles = np.concatenate([wheels, self._servos(truth.q[3:])])
-        self._joint_filter.y[:] = 0.0
-        self._twist_filter.y[:] = 0.0
+        self._prev_angles = wheels + self._servos(truth.q[3:].tolist())
+        self._joint_filter.reset()
+        self._twist_filter.reset()
         d, phi = self.params.d, float(truth.q[2])
         self._phi = phi
-        self._G = np.array([truth.q[0] - d * math.cos(phi), truth.q[1] - d * math.sin(phi)])
+        self._G = (float(truth.q[0]) - d * math.cos(phi), float(truth.q[1]) - d * math.sin(phi))
 
     def sample(self, truth: Truth) -> Measurement:
         """The measurement at the truth's tick."""
         if not self._started:
             self.reset(truth)
-        wheels, counts = self._wheels(truth.wheel_angles)
-        q_r = self._servos(truth.q[3:])
-        angles = np.concatenate([wheels, q_r])
+        wheels, counts = self._wheels(truth.wheel_angles.tolist())
+        q_r = self._servos(truth.q[3:].tolist())
+        angles = wheels + q_r
         if self._exact_velocity:
-            rates = np.concatenate([truth.wheel_rates, truth.q_r_dot])
+            rates = truth.wheel_rates.tolist() + truth.q_r_dot.tolist()
         else:
-            rates = self._joint_filter((angles - self._prev_angles) / self.dt)
+            dt = self.dt
+            rates = self._joint_filter([(a - a_prev) / dt for a, a_prev in zip(angles, self._prev_angles)])
         self._prev_angles = angles
         if self._encoder_odometry:
             p = self.params
-            d_R, d_L = wheels - self._prev_wheels
+            d_R, d_L = wheels[0] - self._prev_wheels[0], wheels[1] - self._prev_wheels[1]
             ds = 0.5 * p.r * (d_R + d_L)
             dphi = p.r * (d_R - d_L) / (2.0 * p.L)
             mid = self._phi + 0.5 * dphi
-            self._G = self._G + ds * np.array([math.cos(mid), math.sin(mid)])
+            self._G = (self._G[0] + ds * math.cos(mid), self._G[1] + ds * math.sin(mid))
             self._phi += dphi
             c, s = math.cos(self._phi), math.sin(self._phi)
             pose = np.array([self._G[0] + p.d * c, self._G[1] + p.d * s, self._phi])
-            twist = np.array([ds, dphi]) / self.dt
+            twist = [ds / self.dt, dphi / self.dt]
             if not self._exact_velocity:
-                twist = self._twist_filter(twist).copy()
+                twist = self._twist_filter(twist)
+            twist_array = np.array(twist)
         else:
-            pose, twist = truth.q[:3].copy(), truth.V.copy()
+            pose, twist_array = truth.q[:3].copy(), truth.V.copy()
         self._prev_wheels = wheels
-        return Measurement(wheel_angles=wheels, wheel_rates=rates[:2].copy(), q_r=q_r, q_r_dot=rates[2:].copy(),
-                           odom_pose=pose, odom_twist=twist, wheel_counts=counts)
+        return Measurement(wheel_angles=np.array(wheels), wheel_rates=np.array(rates[:2]), q_r=np.array(q_r),
+                           q_r_dot=np.array(rates[2:]), odom_pose=pose, odom_twist=twist_array,
+                           wheel_counts=counts)
