@@ -34,7 +34,7 @@ from functools import cached_property
 from enum import Enum
 from importlib import resources
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import yaml
@@ -44,6 +44,10 @@ from mm_description.params import PAPER, RobotParams
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+#: Value and first three time derivatives of a scalar signal at one instant.
+Derivatives = tuple[float, float, float, float]
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
 
 #: Limits of validation.
 V_R_MIN = 1e-3  #: smallest accepted reference speed v_r [m/s] ("v_r > 0", eq. 17, with a margin)
@@ -83,8 +87,8 @@ class Term(Protocol):
     #: Number of continuous derivatives (C^k); a large number for analytic terms.
     continuity: int
 
-    def derivatives(self, t: float) -> Array:
-        """Value and first three time derivatives at `t` [s]: shape (4,)."""
+    def derivatives(self, t: float) -> Derivatives:
+        """Value and first three time derivatives at `t` [s]."""
         ...
 
 
@@ -115,8 +119,9 @@ class Poly:
     def _table(self) -> tuple[tuple[float, ...], ...]:
         return _derivative_table(self.coeffs)
 
-    def derivatives(self, t: float) -> Array:
-        return np.array([_horner(c, t) for c in self._table])
+    def derivatives(self, t: float) -> Derivatives:
+        c0, c1, c2, c3 = self._table
+        return _horner(c0, t), _horner(c1, t), _horner(c2, t), _horner(c3, t)
 
 
 @dataclass(frozen=True)
@@ -128,11 +133,12 @@ class Sine:
     phase: float = 0.0
     continuity: int = _ANALYTIC
 
-    def derivatives(self, t: float) -> Array:
+    def derivatives(self, t: float) -> Derivatives:
         w = 2.0 * math.pi / self.period
         a = w * t + self.phase
         s, c = math.sin(a), math.cos(a)
-        return self.amplitude * np.array([s, w * c, -w * w * s, -w**3 * c])
+        A = self.amplitude
+        return A * s, A * (w * c), A * (-w * w * s), A * (-w**3 * c)
 
 
 #: Smoothstep polynomials s(u), u in [0, 1], of odd order o = 2n + 1: s^(k)(0) = s^(k)(1) = 0 for
@@ -159,15 +165,16 @@ class Step:
     def continuity(self) -> int:
         return (self.order - 1) // 2
 
-    def derivatives(self, t: float) -> Array:
+    def derivatives(self, t: float) -> Derivatives:
         T = self.t1 - self.t0
         u = (t - self.t0) / T
         if u <= 0.0:
-            return np.zeros(4)
+            return 0.0, 0.0, 0.0, 0.0
         if u >= 1.0:
-            return np.array([self.delta, 0.0, 0.0, 0.0])
-        table = _SMOOTHSTEP_TABLES[self.order]
-        return self.delta * np.array([_horner(table[k], u) / T**k for k in range(4)])
+            return self.delta, 0.0, 0.0, 0.0
+        s0, s1, s2, s3 = _SMOOTHSTEP_TABLES[self.order]  # s(u) and its derivatives in u
+        D = self.delta
+        return D * _horner(s0, u), D * (_horner(s1, u) / T), D * (_horner(s2, u) / T**2), D * (_horner(s3, u) / T**3)
 
 
 @dataclass(frozen=True)
@@ -180,11 +187,15 @@ class Signal:
     def continuity(self) -> int:
         return min((term.continuity for term in self.terms), default=_ANALYTIC)
 
-    def derivatives(self, t: float) -> Array:
-        out = np.zeros(4)
+    def derivatives(self, t: float) -> Derivatives:
+        v0 = v1 = v2 = v3 = 0.0
         for term in self.terms:
-            out += term.derivatives(t)
-        return out
+            d0, d1, d2, d3 = term.derivatives(t)
+            v0 += d0
+            v1 += d1
+            v2 += d2
+            v3 += d3
+        return v0, v1, v2, v3
 
 
 def _b5(x: Array, n: int) -> Array:
@@ -221,12 +232,13 @@ class SampledSignal:
         c[1:-1] = g[1:-1] - 0.25 * (g[2:] - 2.0 * g[1:-1] + g[:-2])
         return c
 
-    def derivatives(self, t: float) -> Array:
+    def derivatives(self, t: float) -> Derivatives:
         c = self._coeffs
         x = (t - self.t_start) / self.h + 3.0  # position in the extended sample index
         i0 = max(0, min(len(c) - 1, int(math.floor(x)) - 3))
         idx = np.arange(i0, min(len(c), i0 + 8))
-        return np.array([float(c[idx] @ _b5(x - idx, k)) / self.h**k for k in range(4)])
+        d0, d1, d2, d3 = (float(c[idx] @ _b5(x - idx, k)) / self.h**k for k in range(4))
+        return d0, d1, d2, d3
 
 
 # ----------------------------------------------------------------------------------- references
@@ -308,10 +320,10 @@ def arm_jacobian(q_r: Array, params: RobotParams) -> Array:
     return kin.end_effector_jacobian(np.concatenate([np.zeros(3), q_r]), params)[:, 3:]
 
 
-def arm_drift(q_r: Array, q_r_dot: Array, params: RobotParams) -> Array:
+def arm_drift(q_r: Sequence[float], q_r_dot: Sequence[float], params: RobotParams) -> Vec3:
     """J_r_dot q_r_dot: the EE acceleration in `base_link` at zero joint acceleration [m/s^2]."""
-    q1, q2, q3 = (float(a) for a in q_r)
-    d1, d2, d3 = (float(a) for a in q_r_dot)
+    q1, q2, q3 = q_r
+    d1, d2, d3 = q_r_dot
     L2, L3 = params.L2, params.L3
     d23 = d2 + d3
     c1, s1 = math.cos(q1), math.sin(q1)
@@ -320,25 +332,44 @@ def arm_drift(q_r: Array, q_r_dot: Array, params: RobotParams) -> Array:
     rho_dot = -L2 * s2 * d2 - L3 * s23 * d23
     rho_dd0 = -L2 * c2 * d2**2 - L3 * c23 * d23**2
     h_dd0 = -L2 * s2 * d2**2 - L3 * s23 * d23**2
-    return np.array([
+    return (
         rho_dd0 * c1 - 2.0 * rho_dot * s1 * d1 - rho * c1 * d1**2,
         rho_dd0 * s1 + 2.0 * rho_dot * c1 * d1 - rho * s1 * d1**2,
         h_dd0,
-    ])
+    )
 
 
-_OMEGA = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 deg: d/dt R(phi) = phi_dot Omega R
+# Plane vectors are (x, y) tuples of floats. R(phi) rotates by phi; Omega = R(+90 deg), so
+# d/dt R(phi) = phi_dot Omega R(phi) and Omega (x, y) = (-y, x).
 
 
-def _rot(phi: float) -> Array:
-    c, s = math.cos(phi), math.sin(phi)
-    return np.array([[c, -s], [s, c]])
+def _rotate(c: float, s: float, x: float, y: float) -> Vec2:
+    """R(phi) (x, y) for c = cos phi, s = sin phi (R(phi)^T: pass -s)."""
+    return c * x - s * y, s * x + c * y
 
 
 def wrap_angle(a: float) -> float:
     """`a` [rad] wrapped to (-pi, pi]."""
     w = math.remainder(a, 2.0 * math.pi)
     return math.pi if w == -math.pi else w
+
+
+class _PlatformPoint(NamedTuple):
+    """The platform reference at one instant, before wrapping (see :class:`PlatformReference`), and the
+    position of C with its derivatives in `odom` [m, m/s, m/s^2]."""
+
+    phi_r: float
+    v_r: float
+    w_r: float
+    v_r_dot: float
+    w_r_dot: float
+    C: Vec2
+    C_dot: Vec2
+    C_ddot: Vec2
+
+    def reference(self, phi_r: float) -> PlatformReference:
+        return PlatformReference(x_r=self.C[0], y_r=self.C[1], phi_r=phi_r, v_r=self.v_r, w_r=self.w_r,
+                                 v_r_dot=self.v_r_dot, w_r_dot=self.w_r_dot)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -348,6 +379,9 @@ class Trajectory:
     `name`, `source` (file), `duration` [s], `params` (the robot), `elbow` (IK branch), the platform
     path signals `path_x`, `path_y` (of G in `odom`) [m], the EE signals `ee` in frame `ee_frame`,
     and the `initial` conditions of a run.
+
+    The Reference bloc is evaluated every control tick, so it works on plain floats (3-vectors as
+    tuples) and builds arrays only for its outputs.
     """
 
     name: str
@@ -364,12 +398,10 @@ class Trajectory:
 
     # -- platform ------------------------------------------------------------------------------
 
-    def _platform(self, t: float) -> tuple[PlatformReference, Array, Array, Array]:
-        """The platform reference and C_r, C_r_dot, C_r_ddot (2,) in `odom` [m, m/s, m/s^2]."""
-        gx = self.path_x.derivatives(t)
-        gy = self.path_y.derivatives(t)
-        x1, x2, x3 = gx[1], gx[2], gx[3]
-        y1, y2, y3 = gy[1], gy[2], gy[3]
+    def _platform(self, t: float) -> _PlatformPoint:
+        """The platform reference and C_r, C_r_dot, C_r_ddot in `odom` at `t` [s]."""
+        x0, x1, x2, x3 = self.path_x.derivatives(t)
+        y0, y1, y2, y3 = self.path_y.derivatives(t)
         v = math.hypot(x1, y1)
         if not v > 0.0:
             raise ConfigError("v_r", v, f"> 0 at t = {t} s (eq. 17)", source=self.source)
@@ -377,67 +409,68 @@ class Trajectory:
         w = (x1 * y2 - y1 * x2) / v**2
         v_dot = (x1 * x2 + y1 * y2) / v
         w_dot = (x1 * y3 - y1 * x3) / v**2 - 2.0 * w * v_dot / v
-        u = np.array([math.cos(phi), math.sin(phi)])
-        n = _OMEGA @ u
+        ux, uy = math.cos(phi), math.sin(phi)  # u: the heading
+        nx, ny = -uy, ux  # n = Omega u
         d = self.params.d
-        C = np.array([gx[0], gy[0]]) + d * u
-        C_dot = np.array([x1, y1]) + d * w * n
-        C_ddot = np.array([x2, y2]) + d * (w_dot * n - w * w * u)
-        ref = PlatformReference(x_r=float(C[0]), y_r=float(C[1]), phi_r=phi, v_r=v, w_r=w,
-                                v_r_dot=v_dot, w_r_dot=w_dot)
-        return ref, C, C_dot, C_ddot
+        C = (x0 + d * ux, y0 + d * uy)
+        C_dot = (x1 + d * w * nx, y1 + d * w * ny)
+        C_ddot = (x2 + d * (w_dot * nx - w * w * ux), y2 + d * (w_dot * ny - w * w * uy))
+        return _PlatformPoint(phi, v, w, v_dot, w_dot, C, C_dot, C_ddot)
 
     def platform_reference(self, t: float) -> PlatformReference:
         """x_r, y_r, phi_r, v_r, w_r, v_r_dot, w_r_dot at `t` [s]."""
-        return self._platform(t)[0]
+        P = self._platform(t)
+        return P.reference(P.phi_r)
 
     # -- end effector ----------------------------------------------------------------------------
 
-    def _ee_base(self, t: float, phi: float, w: float, w_dot: float, C: Array, C_dot: Array,
-                 C_ddot: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
-        """EE target in `odom` and in the reference platform frame, with derivatives (3,) each."""
+    def _ee_base(self, t: float, phi: float, w: float, w_dot: float, C: Vec2, C_dot: Vec2,
+                 C_ddot: Vec2) -> tuple[Vec3, Vec3, Vec3, Vec3, Vec3, Vec3]:
+        """EE target in `odom` and in the reference platform frame, with derivatives."""
         a, b, c = (s.derivatives(t) for s in self.ee)
         if self.ee_frame is EeFrame.ODOM:
-            p = np.array([a[0], b[0], c[0]])
-            p_dot = np.array([a[1], b[1], c[1]])
-            p_ddot = np.array([a[2], b[2], c[2]])
+            p, p_dot, p_ddot = (a[0], b[0], c[0]), (a[1], b[1], c[1]), (a[2], b[2], c[2])
             return p, p_dot, p_ddot, *self._to_base(p, p_dot, p_ddot, phi, w, w_dot, C, C_dot, C_ddot)
         if self.ee_frame is EeFrame.PLATFORM:
-            pb = np.array([a[0], b[0], c[0]])
-            pb_dot = np.array([a[1], b[1], c[1]])
-            pb_ddot = np.array([a[2], b[2], c[2]])
+            pb, pb_dot, pb_ddot = (a[0], b[0], c[0]), (a[1], b[1], c[1]), (a[2], b[2], c[2])
         else:  # cylindrical: azimuth a, radius b, height c
             ca, sa = math.cos(a[0]), math.sin(a[0])
             rho, rho1, rho2 = b[0], b[1], b[2]
             az1, az2 = a[1], a[2]
-            pb = np.array([rho * ca, rho * sa, c[0]])
-            pb_dot = np.array([rho1 * ca - rho * sa * az1, rho1 * sa + rho * ca * az1, c[1]])
-            pb_ddot = np.array([
+            pb = (rho * ca, rho * sa, c[0])
+            pb_dot = (rho1 * ca - rho * sa * az1, rho1 * sa + rho * ca * az1, c[1])
+            pb_ddot = (
                 rho2 * ca - 2.0 * rho1 * sa * az1 - rho * ca * az1**2 - rho * sa * az2,
                 rho2 * sa + 2.0 * rho1 * ca * az1 - rho * sa * az1**2 + rho * ca * az2,
                 c[2],
-            ])
-        R = _rot(phi)
-        q, q1, q2 = pb[:2], pb_dot[:2], pb_ddot[:2]
-        Rq, Rq1 = R @ q, R @ q1
-        p = np.concatenate([C + Rq, [pb[2]]])
-        p_dot = np.concatenate([C_dot + Rq1 + w * (_OMEGA @ Rq), [pb_dot[2]]])
-        p_ddot = np.concatenate([
-            C_ddot + R @ q2 + 2.0 * w * (_OMEGA @ Rq1) + w_dot * (_OMEGA @ Rq) - w * w * Rq, [pb_ddot[2]]
-        ])
+            )
+        cphi, sphi = math.cos(phi), math.sin(phi)
+        Rq = _rotate(cphi, sphi, pb[0], pb[1])
+        Rq1 = _rotate(cphi, sphi, pb_dot[0], pb_dot[1])
+        Rq2 = _rotate(cphi, sphi, pb_ddot[0], pb_ddot[1])
+        # p = C + R q; p' = C' + R q' + w Omega R q; p'' = C'' + R q'' + 2 w Omega R q' + w' Omega R q - w^2 R q
+        p = (C[0] + Rq[0], C[1] + Rq[1], pb[2])
+        p_dot = (C_dot[0] + Rq1[0] + w * -Rq[1], C_dot[1] + Rq1[1] + w * Rq[0], pb_dot[2])
+        p_ddot = (
+            C_ddot[0] + Rq2[0] + 2.0 * w * -Rq1[1] + w_dot * -Rq[1] - w * w * Rq[0],
+            C_ddot[1] + Rq2[1] + 2.0 * w * Rq1[0] + w_dot * Rq[0] - w * w * Rq[1],
+            pb_ddot[2],
+        )
         return p, p_dot, p_ddot, pb, pb_dot, pb_ddot
 
     @staticmethod
-    def _to_base(p: Array, p_dot: Array, p_ddot: Array, phi: float, w: float, w_dot: float, C: Array,
-                 C_dot: Array, C_ddot: Array) -> tuple[Array, Array, Array]:
+    def _to_base(p: Vec3, p_dot: Vec3, p_ddot: Vec3, phi: float, w: float, w_dot: float, C: Vec2,
+                 C_dot: Vec2, C_ddot: Vec2) -> tuple[Vec3, Vec3, Vec3]:
         """p_b = R^T (p - C) and its derivatives (d/dt R^T = -w Omega R^T)."""
-        RT = _rot(phi).T
-        delta, delta1, delta2 = p[:2] - C, p_dot[:2] - C_dot, p_ddot[:2] - C_ddot
-        q = RT @ delta
-        q1 = RT @ delta1 - w * (_OMEGA @ q)
-        q2 = RT @ delta2 - w * (_OMEGA @ (RT @ delta1)) - w_dot * (_OMEGA @ q) - w * (_OMEGA @ q1)
-        return (np.concatenate([q, [p[2]]]), np.concatenate([q1, [p_dot[2]]]),
-                np.concatenate([q2, [p_ddot[2]]]))
+        cphi, sphi = math.cos(phi), math.sin(phi)
+        q = _rotate(cphi, -sphi, p[0] - C[0], p[1] - C[1])
+        RTd1 = _rotate(cphi, -sphi, p_dot[0] - C_dot[0], p_dot[1] - C_dot[1])
+        RTd2 = _rotate(cphi, -sphi, p_ddot[0] - C_ddot[0], p_ddot[1] - C_ddot[1])
+        # q' = R^T delta' - w Omega q; q'' = R^T delta'' - w Omega R^T delta' - w' Omega q - w Omega q'
+        q1 = (RTd1[0] - w * -q[1], RTd1[1] - w * q[0])
+        q2 = (RTd2[0] - w * -RTd1[1] - w_dot * -q[1] - w * -q1[1],
+              RTd2[1] - w * RTd1[0] - w_dot * q[0] - w * q1[0])
+        return (q[0], q[1], p[2]), (q1[0], q1[1], p_dot[2]), (q2[0], q2[1], p_ddot[2])
 
     # -- the Reference bloc ------------------------------------------------------------------------
 
@@ -447,18 +480,17 @@ class Trajectory:
         Raises UnreachableError if the EE target at `t` is out of the arm's reach (cannot happen on
         [0, duration] for a trajectory returned by :func:`load_trajectory`).
         """
-        ref, C, C_dot, C_ddot = self._platform(t)
-        p, p_dot, p_ddot, pb, pb_dot, pb_ddot = self._ee_base(t, ref.phi_r, ref.w_r, ref.w_r_dot, C, C_dot,
-                                                             C_ddot)
-        q_r = kin.arm_ik(pb, self.params, elbow=self.elbow)
-        J_r = arm_jacobian(q_r, self.params)
-        q_r_dot = np.linalg.solve(J_r, pb_dot)
-        q_r_ddot = np.linalg.solve(J_r, pb_ddot - arm_drift(q_r, q_r_dot, self.params))
-        platform = PlatformReference(x_r=ref.x_r, y_r=ref.y_r, phi_r=wrap_angle(ref.phi_r), v_r=ref.v_r,
-                                     w_r=ref.w_r, v_r_dot=ref.v_r_dot, w_r_dot=ref.w_r_dot)
-        return Reference(t=t, platform=platform, arm=ArmReference(q_r_des=q_r, q_r_des_dot=q_r_dot,
-                                                                   q_r_des_ddot=q_r_ddot),
-                         p_des=p, p_des_dot=p_dot, p_des_ddot=p_ddot)
+        P = self._platform(t)
+        p, p_dot, p_ddot, pb, pb_dot, pb_ddot = self._ee_base(t, P.phi_r, P.w_r, P.w_r_dot, P.C, P.C_dot,
+                                                             P.C_ddot)
+        q_r = kin.arm_ik(pb, self.params, elbow=self.elbow).tolist()
+        q_r_dot = kin.arm_jacobian_solve(q_r, pb_dot, self.params)  # J_r^-1 p_b_dot
+        drift = arm_drift(q_r, q_r_dot, self.params)
+        q_r_ddot = kin.arm_jacobian_solve(  # J_r^-1 (p_b_ddot - J_r_dot q_r_dot)
+            q_r, (pb_ddot[0] - drift[0], pb_ddot[1] - drift[1], pb_ddot[2] - drift[2]), self.params)
+        arm = ArmReference(q_r_des=np.array(q_r), q_r_des_dot=np.array(q_r_dot), q_r_des_ddot=np.array(q_r_ddot))
+        return Reference(t=t, platform=P.reference(wrap_angle(P.phi_r)), arm=arm, p_des=np.array(p),
+                         p_des_dot=np.array(p_dot), p_des_ddot=np.array(p_ddot))
 
     def initial_state(self) -> tuple[Array, Array]:
         """(q(0), nu(0)) of a run: q = [x, y, phi, q1, q2, q3] [m, rad], nu = [v, w, q1_dot, q2_dot, q3_dot].
@@ -485,7 +517,7 @@ class Trajectory:
         previous: tuple[float, float, float] | None = None
         for k in range(n + 1):
             t = min(self.duration, k * step)
-            ref, C, C_dot, C_ddot = self._platform(t)
+            ref = self._platform(t)
             if not ref.v_r >= V_R_MIN:
                 raise ConfigError("platform", f"v_r = {ref.v_r:.6g} m/s at t = {t:.4g} s",
                                   f"v_r > 0 for all t (eq. 17 needs a nonzero reference speed; >= {V_R_MIN} m/s)",
@@ -498,9 +530,9 @@ class Trajectory:
                                       f"and t = {t:.4g} s (the path reverses: v_r passes through 0)",
                                       "v_r > 0 for all t (eq. 17 needs a nonzero reference speed)", source=self.source)
             previous = (t, ref.phi_r, ref.w_r)
-            p, _, _, pb, _, _ = self._ee_base(t, ref.phi_r, ref.w_r, ref.w_r_dot, C, C_dot, C_ddot)
-            if not np.all(np.isfinite(p)):
-                raise ConfigError("end_effector", f"{p.tolist()} at t = {t:.4g} s", "finite", source=self.source)
+            p, _, _, pb, _, _ = self._ee_base(t, ref.phi_r, ref.w_r, ref.w_r_dot, ref.C, ref.C_dot, ref.C_ddot)
+            if not all(map(math.isfinite, p)):
+                raise ConfigError("end_effector", f"{list(p)} at t = {t:.4g} s", "finite", source=self.source)
             try:
                 q_r = kin.arm_ik(pb, self.params, elbow=self.elbow)
             except UnreachableError:

@@ -11,6 +11,7 @@ Pure numpy; every function takes plain floats or arrays and returns new arrays.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from enum import Enum
 
 import numpy as np
@@ -146,7 +147,7 @@ def arm_ik(point: Array, params: RobotParams, *, elbow: Elbow = Elbow.DOWN) -> A
     Raises :class:`UnreachableError` when the target's distance from joint 2 is outside
     [|L2 - L3|, L2 + L3], or when it lies on the vertical through joint 1 (q1 undefined).
     """
-    px, py, pz = (float(v) for v in point)
+    px, py, pz = float(point[0]), float(point[1]), float(point[2])
     L2, L3 = params.L2, params.L3
     rho = math.hypot(px, py)
     h = pz - params.mount_height - params.L1
@@ -159,6 +160,28 @@ def arm_ik(point: Array, params: RobotParams, *, elbow: Elbow = Elbow.DOWN) -> A
     q3 = elbow.value * math.acos(min(1.0, max(-1.0, cos_q3)))
     q2 = math.atan2(h, rho) - math.atan2(L3 * math.sin(q3), L2 + L3 * math.cos(q3))
     return np.array([q1, q2, q3])
+
+
+def arm_jacobian_solve(q_r: Sequence[float], v: Sequence[float], params: RobotParams) -> tuple[float, float, float]:
+    """J_r^-1 v in closed form, J_r = d arm_point / d q_r (3x3, `base_link`): the joint rates [rad/s] that
+    move the end effector at `v` [m/s] (or accelerations [rad/s^2] for `v` in [m/s^2]).
+
+    In the arm's vertical plane at azimuth q1, the EE velocity splits into the part across the plane,
+    rho q1_dot, and the planar two-link part [rho_dot, h_dot] = J_23 [q2_dot, q3_dot] with
+    det J_23 = L2 L3 sin q3 (rho: horizontal distance from the joint-1 axis, h: height). Singular where
+    :func:`arm_ik` is undefined (rho = 0) or the elbow is stretched (sin q3 = 0).
+    """
+    q1, q2, q3 = float(q_r[0]), float(q_r[1]), float(q_r[2])
+    vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+    L2, L3 = params.L2, params.L3
+    c1, s1 = math.cos(q1), math.sin(q1)
+    c2, s2, c23, s23 = math.cos(q2), math.sin(q2), math.cos(q2 + q3), math.sin(q2 + q3)
+    rho = L2 * c2 + L3 * c23
+    rho_q2, rho_q3 = -L2 * s2 - L3 * s23, -L3 * s23  # d rho / d q2, d rho / d q3
+    h_q2, h_q3 = L2 * c2 + L3 * c23, L3 * c23  # d h / d q2, d h / d q3
+    v_rho, v_across = c1 * vx + s1 * vy, -s1 * vx + c1 * vy  # along and across the arm's plane
+    det = rho_q2 * h_q3 - rho_q3 * h_q2
+    return v_across / rho, (h_q3 * v_rho - rho_q3 * vz) / det, (rho_q2 * vz - h_q2 * v_rho) / det
 
 
 def world_to_base(point: Array, q_v: Array) -> Array:

@@ -50,6 +50,20 @@ def test_ik_inverts_fk(elbow: kin.Elbow) -> None:
         np.testing.assert_allclose(q_back, q_r, atol=1e-9)
 
 
+def test_closed_form_arm_jacobian_solve_matches_a_linear_solve() -> None:
+    """J_r^-1 v in closed form equals numpy's LU solve of the arm block of the Jacobian (away from
+    the singularities rho = 0 and sin q3 = 0)."""
+    for q in _random_q(50):
+        q_r = q[3:]
+        J_r = kin.end_effector_jacobian(np.concatenate([np.zeros(3), q_r]), PAPER)[:, 3:]
+        if abs(np.sin(q_r[2])) < 0.05 or abs(PAPER.L2 * np.cos(q_r[1]) + PAPER.L3 * np.cos(q_r[1] + q_r[2])) < 0.01:
+            continue
+        v = RNG.normal(0.0, 1.0, 3)
+        x = kin.arm_jacobian_solve(q_r, v, PAPER)
+        np.testing.assert_allclose(J_r @ np.array(x), v, atol=1e-12)
+        np.testing.assert_allclose(x, np.linalg.solve(J_r, v), rtol=1e-10, atol=1e-12)
+
+
 def test_ik_of_a_world_target_uses_the_platform_pose() -> None:
     q = np.array([1.0, 0.5, 0.7, 0.4, 0.6, 0.5])
     p_world = kin.end_effector(q, PAPER)
