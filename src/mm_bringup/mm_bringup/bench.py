@@ -9,11 +9,12 @@ the core count and the git commit):
 - ``graph``: the full multi-process ``mm run`` graph in lockstep, recorder included; the tick time
   is the bridge's own wall-clock loop time (``loop.us_per_tick`` in its last /diagnostics), which
   leaves out process start-up and discovery; ``graph wall`` is the whole ``mm run`` wall time;
-- ``dds``: graph tick time minus in-process tick time, and the messages published per tick;
+  ``graph composed``: the same graph in one process (``mm run --compose``);
+- ``dds``: graph tick time minus in-process tick time, and the messages published per tick (both modes);
 - ``law:*``: per-tick cost of each law on the states of an in-process run, median and p99;
 - ``analysis``: ``mm analyze`` (:func:`mm_bringup.run.analyse_bag`) on the graph's 500 Hz bag
   [messages/s], and the bag size;
-- ``realtime``: the graph in real-time mode: achieved rate, loop jitter p50/p99, missed deadlines.
+- ``realtime``: the graph in real-time mode: achieved rate, loop jitter p50/p99, missed deadlines (both modes).
 
 Real-time factor (RTF) = sim seconds per wall second. No figure is asserted anywhere: the table
 is a measurement, not a test.
@@ -38,6 +39,8 @@ import numpy as np
 TARGETS: dict[tuple[str, float | None], tuple[str, float, str]] = {
     ("graph", 500.0): (">=", 2.0, "RTF"),
     ("graph", 1000.0): (">=", 1.0, "RTF"),
+    ("graph composed", 500.0): (">=", 2.0, "RTF"),
+    ("graph composed", 1000.0): (">=", 1.0, "RTF"),
     ("in-process", 500.0): (">=", 30.0, "RTF"),
     ("law:decentralized+model", None): ("<=", 30.0, "us median"),
     ("analysis", None): (">=", 100_000.0, "msg/s"),
@@ -56,6 +59,10 @@ class Row:
     target: str
     machine: str
     commit: str
+
+
+#: The graph's two transports, as (row-name suffix, `mm run --compose`): a process per node, and one process.
+GRAPH_MODES = (("", False), (" composed", True))
 
 
 def machine() -> str:
@@ -214,13 +221,15 @@ class GraphRun:
     failures: tuple[str, ...]
 
 
-def run_graph(rate_hz: float, duration_s: float, out: Path, *, realtime: bool = False) -> GraphRun:
-    """The `mm run` graph (recorder included) for `duration_s` of sim time at `rate_hz`, not analysed."""
+def run_graph(rate_hz: float, duration_s: float, out: Path, *, realtime: bool = False, compose: bool = False
+              ) -> GraphRun:
+    """The `mm run` graph (recorder included; `compose`: in one process) for `duration_s` of sim time at
+    `rate_hz`, not analysed."""
     from mm_bringup.bag import bag_info
     from mm_bringup.run import RunOptions, execute, prepare
 
     prepared = prepare(RunOptions(duration_s=duration_s, control_rate_hz=rate_hz, out=out, realtime=realtime,
-                                  progress=False, analyse=False))
+                                  progress=False, analyse=False, compose=compose))
     result = execute(prepared)
     bag = out / "bag"
     counts = bag_info(bag).counts
@@ -289,33 +298,37 @@ def bench(options: BenchOptions) -> list[Row]:
         med, p99 = _percentiles(samples)
         add(f"law:{name}", None, med, "us median", f"p99 {p99:.1f} us ({len(samples)} ticks)")
     analysed_bag: Path | None = None
-    for rate in options.rates:
-        duration = options.graph_s if options.graph_s is not None else (
-            0.5 if options.quick else (40.0 if rate == 500.0 else 10.0))
-        g = run_graph(rate, duration, out / f"graph-{rate:g}")
-        us = g.loop.get("loop.us_per_tick", float("nan"))
-        rtf = 1e6 / (rate * us) if us > 0 else float("nan")
-        status = "" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"
-        add("graph", rate, rtf, "RTF", f"{us:.1f} us/tick in the loop; whole `mm run` {g.wall_s:.1f} s wall for "
-            f"{duration:g} s (RTF {duration / g.wall_s:.2f} with start-up){status}")
-        per_tick = g.messages / g.ticks if g.ticks else float("nan")
-        add("dds", rate, us - inproc[rate], "us/tick", f"graph minus in-process; {per_tick:.2f} messages "
-            "recorded per tick")
-        if rate == 500.0 and analysed_bag is None:
-            analysed_bag = g.out / "bag"
+    for mode, compose in GRAPH_MODES:
+        for rate in options.rates:
+            duration = options.graph_s if options.graph_s is not None else (
+                0.5 if options.quick else (40.0 if rate == 500.0 else 10.0))
+            g = run_graph(rate, duration, out / f"graph{mode.replace(' ', '-')}-{rate:g}", compose=compose)
+            us = g.loop.get("loop.us_per_tick", float("nan"))
+            rtf = 1e6 / (rate * us) if us > 0 else float("nan")
+            status = "" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"
+            add(f"graph{mode}", rate, rtf, "RTF", f"{us:.1f} us/tick in the loop; whole `mm run"
+                f"{' --compose' if compose else ''}` {g.wall_s:.1f} s wall for {duration:g} s "
+                f"(RTF {duration / g.wall_s:.2f} with start-up){status}")
+            per_tick = g.messages / g.ticks if g.ticks else float("nan")
+            add(f"dds{mode}", rate, us - inproc[rate], "us/tick", f"graph{mode} minus in-process; {per_tick:.2f} "
+                "messages recorded per tick")
+            if rate == 500.0 and analysed_bag is None:
+                analysed_bag = g.out / "bag"
     if analysed_bag is not None:
         rate_msgs, n, size = bench_analysis(analysed_bag, out / "analysis")
         add("analysis", None, rate_msgs, "msg/s", f"{n} messages, bag {size / 1e6:.1f} MB ({analysed_bag})")
     if options.realtime_s > 0:
-        for rate in options.rates:
-            duration = 1.0 if options.quick else options.realtime_s
-            g = run_graph(rate, duration, out / f"realtime-{rate:g}", realtime=True)
-            lp = g.loop
-            add("realtime", rate, lp.get("loop.rate_hz", float("nan")), "Hz achieved",
-                f"jitter p50 {lp.get('loop.jitter_p50_us', float('nan')):.0f} us, p99 "
-                f"{lp.get('loop.jitter_p99_us', float('nan')):.0f} us; missed deadlines "
-                f"{lp.get('loop.missed_deadlines', float('nan')):.0f} of {lp.get('loop.ticks', 0):.0f} "
-                f"({duration:g} s)" + ("" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"))
+        for mode, compose in GRAPH_MODES:
+            for rate in options.rates:
+                duration = 1.0 if options.quick else options.realtime_s
+                g = run_graph(rate, duration, out / f"realtime{mode.replace(' ', '-')}-{rate:g}", realtime=True,
+                              compose=compose)
+                lp = g.loop
+                add(f"realtime{mode}", rate, lp.get("loop.rate_hz", float("nan")), "Hz achieved",
+                    f"jitter p50 {lp.get('loop.jitter_p50_us', float('nan')):.0f} us, p99 "
+                    f"{lp.get('loop.jitter_p99_us', float('nan')):.0f} us; missed deadlines "
+                    f"{lp.get('loop.missed_deadlines', float('nan')):.0f} of {lp.get('loop.ticks', 0):.0f} "
+                    f"({duration:g} s)" + ("" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"))
     return rows
 
 
