@@ -3,6 +3,8 @@
 e = q_r_des - q_r (eq. 22's e), e_dot = q_r_des_dot - q_r_dot, sliding surface r = e_dot + K e.
 Joint angles [rad], rates [rad/s], torques [N m]; V_des = [v_des, w_des] [m/s, rad/s] is the platform's
 kinematic command (eq. 17), which the arm law takes from the platform controller.
+Per-tick results are plain (not frozen) dataclasses for speed, as in :mod:`mm_control.platform`; treat them
+as read-only.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from mm_control.trajectory import ArmReference
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass
 class ArmErrors:
     """`e` = q_r_des - q_r [rad], `e_dot` [rad/s], `r` = e_dot + K e (eq. 22) [rad/s]."""
 
@@ -32,31 +34,32 @@ def arm_errors(q_r: Array, q_r_dot: Array, arm_ref: ArmReference, K: Array) -> A
     """Position error, its rate and the sliding surface r of eq. 22 for measured `q_r` [rad], `q_r_dot` [rad/s]."""
     e = arm_ref.q_r_des - np.asarray(q_r, dtype=float)
     e_dot = arm_ref.q_r_des_dot - np.asarray(q_r_dot, dtype=float)
-    return ArmErrors(e=e, e_dot=e_dot, r=e_dot + K @ e)
+    return ArmErrors(e=e, e_dot=e_dot, r=e_dot + K.dot(e))
 
 
-def reference_motion(V_des: Array, V_des_dot: Array, errors: ArmErrors, arm_ref: ArmReference,
-                     K: Array) -> tuple[Array, Array]:
-    """The motion both torque laws feed forward, in the admissible velocities nu = [V, q_r_dot] (5,):
+def reference_motion(V_des: Array, V_des_dot: Array, errors: ArmErrors, arm_ref: ArmReference, K: Array) -> Array:
+    """[nu_ref_dot; nu_ref] (10,): the motion both torque laws feed forward, in the admissible velocities
+    nu = [V, q_r_dot] and their rates,
 
     nu_ref = [V_des, q_r_des_dot + K e] [m/s, rad/s, rad/s], nu_ref_dot = [V_des_dot, q_r_des_ddot + K e_dot]
     [m/s^2, rad/s^2, rad/s^2]. With eq. 22-23, q_r_des_dot + K e = q_r_dot + r and q_r_des_ddot + K e_dot
     = q_r_ddot + r_dot: the measured arm motion shifted by the sliding surface.
     """
-    nu_ref = np.concatenate((np.asarray(V_des, dtype=float), arm_ref.q_r_des_dot + K @ errors.e))
-    nu_ref_dot = np.concatenate((np.asarray(V_des_dot, dtype=float), arm_ref.q_r_des_ddot + K @ errors.e_dot))
-    return nu_ref, nu_ref_dot
+    # ndarray.dot rather than @ on the hot path: half the call overhead on operands this small.
+    return np.concatenate((V_des_dot, arm_ref.q_r_des_ddot + K.dot(errors.e_dot),
+                           V_des, arm_ref.q_r_des_dot + K.dot(errors.e)))
 
 
-def reduced_model_force(terms: ModelTerms, nu_ref: Array, nu_ref_dot: Array) -> Array:
+def reduced_model_force(terms: ModelTerms, motion: Array) -> Array:
     """M_bar nu_ref_dot + C_bar nu_ref + G_bar (5,) [N, N m, N m x3]: the reduced model (:class:`ModelTerms`) at
-    the measured state, driven along the reference motion of :func:`reference_motion`.
+    the measured state, driven along the reference `motion` = [nu_ref_dot; nu_ref] of :func:`reference_motion`,
+    as one product [M_bar, C_bar] [nu_ref_dot; nu_ref].
 
     Its first two rows are the feedforward of eq. 25, S^T (C12 K e + M12 K (r - K e)) + M11_bar V_des_dot
     + C11_bar V_des + f1_bar (eq. 24); its last three rows that of eq. 32, M22 K r + (C22 - M22 K) K e
     + f2_bar + M21 S V_des_dot + (M21 S_dot + C21 S) V_des (eq. 31; K r - K K e = K e_dot).
     """
-    return terms.M_bar @ nu_ref_dot + terms.C_bar @ nu_ref + terms.G_bar
+    return terms.M_C_bar.dot(motion) + terms.G_bar
 
 
 def arm_torque(terms: ModelTerms, *, V_des: Array, V_des_dot: Array, errors: ArmErrors, arm_ref: ArmReference,
@@ -64,15 +67,15 @@ def arm_torque(terms: ModelTerms, *, V_des: Array, V_des_dot: Array, errors: Arm
     """Eq. 32: tau_r = M22 K r + (C22 - M22 K) K e + f2_bar + M21 S V_des_dot + M21 S_dot V_des + C21 S V_des
     + K_dr r, with f2_bar = C22 q_r_des_dot + M22 q_r_des_ddot + G2 (eq. 31) [N m].
 
-    `terms`: the model at the measured state; `V_des`, `V_des_dot`: the platform's eq. 17 output and its
-    exact derivative. Closed loop: eq. 34. Evaluated as the arm rows of :func:`reduced_model_force`
+    `terms`: the model at the measured state; `V_des`, `V_des_dot` (arrays): the platform's eq. 17 output and
+    its exact derivative. Closed loop: eq. 34. Evaluated as the arm rows of :func:`reduced_model_force`
     plus K_dr r (the same sum, regrouped).
     """
-    nu_ref, nu_ref_dot = reference_motion(V_des, V_des_dot, errors, arm_ref, K)
-    return reduced_model_force(terms, nu_ref, nu_ref_dot)[V_DIM:] + K_dr @ errors.r
+    motion = reference_motion(V_des, V_des_dot, errors, arm_ref, K)
+    return reduced_model_force(terms, motion)[V_DIM:] + K_dr.dot(errors.r)
 
 
-@dataclass(frozen=True)
+@dataclass
 class ArmOutput:
     """Everything the arm controller computes in one tick: `tau_r` [N m], the errors, z = V - V_des, terms."""
 

@@ -26,10 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from mm_description import kinematics as kin
-from mm_description.dynamics import M_R, N, P_V, Model
+from mm_description.dynamics import P_V, V_DIM, Model
 from numpy.typing import NDArray
 
+from mm_control.arm import reduced_model_force
 from mm_control.gains import ComputedTorqueGains
+from mm_control.platform import ST_B_v_inv
 from mm_control.trajectory import ArmReference, PlatformReference, wrap_angle
 
 Array = NDArray[np.float64]
@@ -72,21 +74,22 @@ class ComputedTorqueController:
         nu = np.asarray(nu, dtype=float)
         params = self.model.params
         q_ref, q_dot_ref, q_ddot_ref = reference_state(platform_ref, arm_ref, d=params.d)
-        S = kin.S(float(q[2]), params.d)
-        q_dot = np.concatenate([S @ nu[:2], nu[2:]])
+        phi, V = float(q[2]), nu[:V_DIM]
+        q_dot = np.concatenate((kin.S(phi, params.d).dot(V), nu[V_DIM:]))
         e = q_ref - q
         e[2] = wrap_angle(float(e[2]))
         e_dot = q_dot_ref - q_dot
-        q_ddot_des = q_ddot_ref + self.gains.Kd @ e_dot + self.gains.Kp @ e
-        terms = self.model.terms(q, q_dot)
-        Sf = np.zeros((N, 5))
-        Sf[:P_V, :2] = S
-        Sf[P_V:, 2:] = np.eye(M_R)
-        Sf_dot_nu = np.concatenate([terms.S_dot @ nu[:2], np.zeros(M_R)])
-        nu_dot_des = np.linalg.lstsq(Sf, q_ddot_des - Sf_dot_nu, rcond=None)[0]
-        rhs = Sf.T @ (terms.M @ (Sf @ nu_dot_des + Sf_dot_nu) + terms.C @ q_dot + terms.G)
+        q_ddot_des = q_ddot_ref + self.gains.Kd.dot(e_dot) + self.gains.Kp.dot(e)
+        # Step 2: S_f^+ = blockdiag(S_pinv, I3), S_pinv = (S^T S)^-1 S^T; S_f_dot nu = [S_dot V, 0].
+        nu_dot_des = np.concatenate((
+            kin.S_pinv(phi, params.d).dot(q_ddot_des[:P_V] - kin.S_dot(phi, float(nu[1]), params.d).dot(V)),
+            q_ddot_des[P_V:]))
+        # Step 3: S_f^T (M (S_f nu_dot_des + S_f_dot nu) + C q_dot + G) = M_bar nu_dot_des + C_bar nu + G_bar,
+        # the reduced model driven along [nu_dot_des; nu].
+        terms = self.model.terms_nu(q, nu)
+        rhs = reduced_model_force(terms, np.concatenate((nu_dot_des, nu)))
         # S_f^T B = blockdiag(S^T B_v, I3); S^T B_v = E^T (mm_description.kinematics.B_v).
-        tau_v = kin.wheel_torques(rhs[:2], params)
-        tau_r = rhs[2:]
+        tau_v = ST_B_v_inv(params.r, params.L).dot(rhs[:V_DIM])
+        tau_r = rhs[V_DIM:]
         return ComputedTorqueOutput(tau_v=tau_v, tau_r=tau_r, e=e, e_dot=e_dot, q_ddot_des=q_ddot_des,
                                     nu_dot_des=nu_dot_des)

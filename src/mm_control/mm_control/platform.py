@@ -7,6 +7,11 @@ controller's output in eq. 20-32. Here `V_ref` = [v_r, w_r] is the reference (tr
 
 Frames and units: q_v = [x, y, phi] is the pose of C in `odom` [m, m, rad]; V = [v, w] in `base_link`
 (v the forward speed of the axle midpoint G [m/s], w the yaw rate [rad/s]); torques [N m].
+
+Cost. These laws run at the control rate (500 Hz) in Python, where each numpy call on a 2- or 3-vector costs
+about as much as the arithmetic of a whole law: scalar algebra is in plain floats, matrix-vector products use
+``ndarray.dot`` (half the call overhead of ``@`` at these sizes), and the per-tick results are plain (not
+frozen) dataclasses, which build in a third of the time; treat them as read-only.
 """
 
 from __future__ import annotations
@@ -64,7 +69,7 @@ def kanayama_error_rates(errors: Array, V: Array, ref: PlatformReference, *, d: 
     return np.array(_kanayama_error_rates(xt, yt, pt, float(V[0]), float(V[1]), ref, d))
 
 
-@dataclass(frozen=True)
+@dataclass
 class KinematicCommand:
     """Output of the kinematic controller at one instant.
 
@@ -100,7 +105,7 @@ def kinematic_control(q_v: Array, V: Array, ref: PlatformReference, gains: Kinem
                             error_rates=np.array((xt_dot, yt_dot, pt_dot)))
 
 
-@dataclass(frozen=True)
+@dataclass
 class PlatformTorque:
     """Output of the platform torque law: `tau_v_bar` (eq. 25) [N, N m] on [v, w]; `tau_v` = [tau_R, tau_L]
     wheel torques [N m]; `z` = V - V_des (eq. 20) [m/s, rad/s]."""
@@ -134,12 +139,12 @@ def platform_torque(terms: ModelTerms, *, V: Array, V_des: Array, V_des_dot: Arr
     """
     V_des = np.asarray(V_des, dtype=float)
     z = np.asarray(V, dtype=float) - V_des
-    nu_ref, nu_ref_dot = reference_motion(V_des, V_des_dot, arm_errors, arm_ref, K)
-    tau_v_bar = reduced_model_force(terms, nu_ref, nu_ref_dot)[:V_DIM] - K_dv @ z
-    return PlatformTorque(tau_v_bar=tau_v_bar, tau_v=ST_B_v_inv(params.r, params.L) @ tau_v_bar, z=z)
+    motion = reference_motion(V_des, np.asarray(V_des_dot, dtype=float), arm_errors, arm_ref, K)
+    tau_v_bar = reduced_model_force(terms, motion)[:V_DIM] - K_dv.dot(z)
+    return PlatformTorque(tau_v_bar=tau_v_bar, tau_v=ST_B_v_inv(params.r, params.L).dot(tau_v_bar), z=z)
 
 
-@dataclass(frozen=True)
+@dataclass
 class PlatformOutput:
     """Everything the platform controller computes in one tick (see :class:`PlatformController`)."""
 

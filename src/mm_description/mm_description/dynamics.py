@@ -58,11 +58,11 @@ V_DIM = 2  #: platform admissible velocities V = [v, w]
 N_NU = V_DIM + M_R  #: admissible velocities nu = [v, w, q1_dot, q2_dot, q3_dot]
 
 
-@dataclass(frozen=True)
+@dataclass
 class ModelTerms:
     """Every model quantity at one state (q, q_dot), as eq. 4 and eq. 10 name them.
 
-    Computed at once: the model reduced to the admissible velocities nu = [V, q_r_dot] by
+    Computed at once (`M_C_bar` = [M_bar, C_bar] and `G_bar`): the model reduced to the admissible velocities nu = [V, q_r_dot] by
     S_f = blockdiag(S, I3) (q_dot = S_f nu), which is what the control laws use,
 
         `M_bar` = S_f^T M S_f (5x5),  `C_bar` = S_f^T (M S_f_dot + C S_f) (5x5),  `G_bar` = S_f^T G (5,),
@@ -78,10 +78,10 @@ class ModelTerms:
     (M11 = M[:3, :3], M12 = M[:3, 3:], ...), `S`, `S_dot` (3x2), `B_v` (3x2) [1/m, -], `A_v` (1x3).
     M22, C22 and G2 are the reduced model's arm blocks (the arm rows of S_f are the identity, so they
     are the same numbers). `phi` [rad], `phi_dot` [rad/s]: the heading and yaw rate of the state.
+    A plain (not frozen) dataclass: it is built at every control tick; treat it as read-only.
     """
 
-    M_bar: Array
-    C_bar: Array
+    M_C_bar: Array  #: [M_bar, C_bar] (5x10), one matrix so that the laws take one product
     G_bar: Array
     phi: float
     phi_dot: float
@@ -91,6 +91,16 @@ class ModelTerms:
     model: Model = field(repr=False, compare=False)
 
     # -- the reduced model's blocks (no further computation) ---------------------------------------
+
+    @property
+    def M_bar(self) -> Array:
+        """S_f^T M S_f (5x5)."""
+        return self.M_C_bar[:, :N_NU]
+
+    @property
+    def C_bar(self) -> Array:
+        """S_f^T (M S_f_dot + C S_f) (5x5)."""
+        return self.M_C_bar[:, N_NU:]
 
     @property
     def M11_bar(self) -> Array:
@@ -234,6 +244,7 @@ class Model:
         Q.setflags(write=False)
         self.Q: Array = Q  #: nu_8 = Q nu (8x5), constant
         self._QT = np.ascontiguousarray(Q.T)
+        self._iq_base_slice = slice(self._iq_base, self._iq_base + 4)
         self._iq_arm_slice = slice(self._iq_arm[0], self._iq_arm[0] + M_R)
         if self._iq_arm != list(range(self._iq_arm[0], self._iq_arm[0] + M_R)):
             raise ValueError(f"arm joints not contiguous in Pinocchio's q: {self._iq_arm}")
@@ -292,7 +303,7 @@ class Model:
         the wheels, q_r_dot on the arm (the rows of :meth:`_fill_projection`, applied in plain floats).
         """
         p = self.params
-        xd, yd, phi_dot, q1d, q2d, q3d = (float(a) for a in q_dot)
+        xd, yd, phi_dot, q1d, q2d, q3d = np.asarray(q_dot, dtype=float).tolist()
         phi = float(q[2])
         c, s = math.cos(phi), math.sin(phi)
         v = c * xd + s * yd  # S_pinv q_v_dot
@@ -308,20 +319,21 @@ class Model:
     def terms_nu(self, q: Array, nu: Array) -> ModelTerms:
         """The same terms on the constraint manifold, q_dot = S_f(q) nu, from the admissible velocities
         `nu` = [v, w, q1_dot, q2_dot, q3_dot] [m/s, rad/s] (5,): Pinocchio's velocity is then Q nu."""
-        return self._terms(q, float(q[2]), float(nu[1]), self.Q @ nu)
+        return self._terms(q, float(q[2]), float(nu[1]), self.Q.dot(nu))
 
     def _terms(self, q: Array, phi: float, phi_dot: float, nu8: Array) -> ModelTerms:
         """Pinocchio's M_8, C_8 (at nu8), G_8 at the paper's q, and the reduced model Q^T (.) Q."""
         m, data, QT = self.pin_model, self.pin_data, self._QT
         q8 = self._q8_buf
-        i = self._iq_base
-        q8[i], q8[i + 1], q8[i + 2], q8[i + 3] = float(q[0]), float(q[1]), math.cos(phi), math.sin(phi)
+        q8[self._iq_base_slice] = (float(q[0]), float(q[1]), math.cos(phi), math.sin(phi))  # planar: x, y, cos, sin
         q8[self._iq_arm_slice] = q[P_V:]
         M8 = pin.crba(m, data, q8)  # Pinocchio >= 3 fills both triangles; returns a fresh array
         C8 = pin.computeCoriolisMatrix(m, data, q8, nu8)
         G8 = pin.computeGeneralizedGravity(m, data, q8)
-        return ModelTerms(M_bar=QT @ M8 @ self.Q, C_bar=QT @ C8 @ self.Q, G_bar=QT @ G8, phi=phi,
-                          phi_dot=phi_dot, M_8=M8, C_8=C8, G_8=G8, model=self)
+        # [M_bar, C_bar] = Q^T [M_8 Q, C_8 Q]; ndarray.dot rather than @: half the call overhead at these sizes.
+        M_C_bar = QT.dot(np.concatenate((M8.dot(self.Q), C8.dot(self.Q)), axis=1))
+        return ModelTerms(M_C_bar=M_C_bar, G_bar=QT.dot(G8), phi=phi, phi_dot=phi_dot, M_8=M8, C_8=C8, G_8=G8,
+                          model=self)
 
     def inverse_dynamics(self, q: Array, q_dot: Array, q_ddot: Array) -> Array:
         """M q_ddot + C q_dot + G computed through Pinocchio's RNEA on the full model, mapped by P^T.
