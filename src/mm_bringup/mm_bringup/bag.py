@@ -38,10 +38,17 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Literal, NamedTuple
 
+from numpy.typing import NDArray
+
+import lz4.frame
+import numpy as np
 import yaml
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Footer, Message, Schema
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 from mcap.writer import Writer as _McapWriter
@@ -69,7 +76,9 @@ __all__ = [
     "dump_offered_qos",
     "message_definition",
     "parse_offered_qos",
+    "TopicMessages",
     "read_messages",
+    "read_topics",
     "recover",
     "type_description_hash",
 ]
@@ -872,6 +881,138 @@ def read_messages(
                     )
             except (McapError, struct.error) as exc:
                 raise BagDamagedError(f"{file_path} is damaged: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class TopicMessages:
+    """Every message of one topic, in log-time order, as arrays over one buffer of their bytes.
+
+    Message i is ``buffer[offsets[i]:offsets[i] + sizes[i]]``, its exact CDR bytes; the payloads
+    follow each other in `buffer` in that order. `log_time_ns`: log times [ns]. `offsets`,
+    `sizes`: [B].
+    """
+
+    topic: str
+    type: str
+    log_time_ns: NDArray[np.int64]
+    offsets: NDArray[np.int64]
+    sizes: NDArray[np.int64]
+    buffer: NDArray[np.uint8]
+
+    def __len__(self) -> int:
+        return len(self.log_time_ns)
+
+    def data(self, index: int) -> bytes:
+        """The CDR bytes of message `index`."""
+        start = int(self.offsets[index])
+        return self.buffer[start:start + int(self.sizes[index])].tobytes()
+
+
+#: A Message record before its data: opcode, record length, channel id, sequence, log time,
+#: publish time (MCAP specification, "Message"); and the head of any record.
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_RECORD_HEAD = struct.Struct("<BQ")
+
+
+def _decompress(chunk: Chunk) -> bytes:
+    """The records of `chunk`, decompressed as the ``mcap`` reader does (zstandard and lz4: its dependencies)."""
+    if chunk.compression == "":
+        return chunk.data
+    try:
+        if chunk.compression == "zstd":
+            return zstandard.decompress(chunk.data, chunk.uncompressed_size)
+        if chunk.compression == "lz4":
+            return lz4.frame.decompress(chunk.data)
+    except Exception as exc:  # noqa: BLE001 - each compressor has its own error class
+        raise BagDamagedError(f"a {chunk.compression} chunk does not decompress: {exc}") from exc
+    raise BagError(f"chunk compression {chunk.compression!r} is not supported")
+
+
+class _TopicAccumulator(NamedTuple):
+    """Log times [ns] and payloads of one topic, in the order of the file."""
+
+    log_times: list[int]
+    payloads: list[bytes]
+
+
+def _chunk_messages(records: bytes, wanted: dict[int, _TopicAccumulator]) -> None:
+    """Append the log time and data of each Message record of a wanted channel in `records` (a chunk's)."""
+    end, pos = len(records), 0
+    message, head = Opcode.MESSAGE, _MESSAGE_HEAD.size
+    while pos < end:
+        opcode, length = _RECORD_HEAD.unpack_from(records, pos)
+        if opcode == message:
+            _, _, channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, pos)
+            topic = wanted.get(channel_id)
+            if topic is not None:
+                topic.log_times.append(log_time)
+                topic.payloads.append(records[pos + head:pos + 9 + length])
+        pos += 9 + length
+    if pos != end:
+        raise BagDamagedError(f"a chunk's last record runs {pos - end} B past its end")
+
+
+def read_topics(
+    bag_dir: str | os.PathLike[str], *, topics: Iterable[str] | None = None
+) -> dict[str, TopicMessages]:
+    """Every message of `topics` (default all), per topic, in one pass over the bag's chunks.
+
+    The same messages, bytes and order (log time, then place in the file) as
+    :func:`read_messages`, but as arrays (:class:`TopicMessages`) instead of one tuple per message.
+    Every wanted topic of the bag is in the result, possibly empty.
+    Raises :class:`BagDamagedError` if the bag was not finalized (use :func:`recover`).
+    """
+    info = bag_info(bag_dir)
+    wanted_names = None if topics is None else set(topics)
+    accumulators: dict[str, _TopicAccumulator] = {}
+    types: dict[str, str] = {}
+    for file_path in info.files:
+        try:
+            stream = open(file_path, "rb")  # noqa: SIM115
+        except OSError as exc:
+            raise BagError(f"cannot open {file_path}: {exc}") from exc
+        with stream:
+            reader = make_reader(stream)
+            try:
+                summary = reader.get_summary()
+            except (McapError, struct.error, ValueError) as exc:
+                raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run recover() on the bag") from exc
+            if summary is None:
+                raise BagDamagedError(f"{file_path} has no summary; run recover() on the bag")
+            wanted: dict[int, _TopicAccumulator] = {}
+            for channel in summary.channels.values():
+                if wanted_names is not None and channel.topic not in wanted_names:
+                    continue
+                if channel.topic not in accumulators:
+                    schema = summary.schemas.get(channel.schema_id)
+                    accumulators[channel.topic] = _TopicAccumulator([], [])
+                    types[channel.topic] = schema.name if schema is not None else ""
+                wanted[channel.id] = accumulators[channel.topic]
+            has_messages = summary.statistics is None or summary.statistics.message_count > 0
+            if not summary.chunk_indexes and has_messages:
+                raise BagDamagedError(f"{file_path} has no chunk index; run recover() on the bag")
+            try:
+                for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                    if index.message_index_offsets and not wanted.keys() & index.message_index_offsets.keys():
+                        continue  # no message of a wanted topic in this chunk
+                    stream.seek(index.chunk_start_offset + 9)  # past the record's opcode and length
+                    _chunk_messages(_decompress(Chunk.read(ReadDataStream(stream))), wanted)
+            except (McapError, struct.error, EOFError, ValueError) as exc:
+                raise BagDamagedError(f"{file_path} is damaged: {exc}") from exc
+    result: dict[str, TopicMessages] = {}
+    for name, accumulator in accumulators.items():
+        log_times = np.array(accumulator.log_times, dtype=np.int64)
+        payloads = accumulator.payloads
+        if np.any(np.diff(log_times) < 0):
+            order = np.argsort(log_times, kind="stable")  # ties keep their place in the file
+            log_times = log_times[order]
+            payloads = [payloads[i] for i in order]
+        sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads))
+        offsets = np.zeros_like(sizes)
+        np.cumsum(sizes[:-1], out=offsets[1:])
+        result[name] = TopicMessages(topic=name, type=types[name], log_time_ns=log_times, offsets=offsets,
+                                     sizes=sizes, buffer=np.frombuffer(b"".join(payloads), dtype=np.uint8))
+    return result
 
 
 # ------------------------------------------------------------------------------------ recovery

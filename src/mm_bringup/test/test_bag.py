@@ -37,6 +37,7 @@ from mm_bringup.bag import (
     message_definition,
     parse_offered_qos,
     read_messages,
+    read_topics,
     recover,
     type_description_hash,
 )
@@ -360,6 +361,72 @@ def test_read_messages_yields_exact_bytes_in_log_time_order(store: Typestore, tm
         assert message.data == _ser(store, _clock(store, message.log_time_ns), type_name)
         decoded = store.deserialize_cdr(message.data, type_name)
         assert decoded.clock.nanosec == message.log_time_ns  # type: ignore[attr-defined]
+
+
+def _assert_read_topics_equals_read_messages(path: Path, wanted: list[str] | None = None) -> None:
+    """read_topics holds, per topic, exactly the messages read_messages yields: bytes, types, order."""
+    per_topic: dict[str, list[tuple[str, int, bytes]]] = {}
+    for m in read_messages(path, topics=wanted):
+        per_topic.setdefault(m.topic, []).append((m.type, m.log_time_ns, m.data))
+    got = read_topics(path, topics=wanted)
+    assert {name for name, t in got.items() if len(t)} == set(per_topic)
+    for name, messages in per_topic.items():
+        t = got[name]
+        assert t.topic == name and len(t) == len(messages)
+        assert [(t.type, int(t.log_time_ns[i]), t.data(i)) for i in range(len(t))] == messages
+        assert int(t.sizes.sum()) == len(t.buffer) and list(t.offsets[1:]) == list(np.cumsum(t.sizes)[:-1])
+
+
+def test_read_topics_holds_what_read_messages_yields_in_one_pass(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "run"
+    _write_run(store, path, steps=120, chunk_size=2048)
+    _assert_read_topics_equals_read_messages(path)
+    _assert_read_topics_equals_read_messages(path, ["/odom", "/clock"])
+    only = read_topics(path, topics=["/odom", "/not_in_the_bag"])
+    assert list(only) == ["/odom"] and len(only["/odom"]) == 120
+
+
+def test_read_topics_orders_by_log_time_then_by_place_in_the_file(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "shuffled"
+    type_name = topics.CLOCK.type
+    times = [50, 10, 40, 20, 30, 0, 20, 20]  # out of order across chunks, and ties
+    with BagWriter(path, chunk_size=64) as writer:
+        for i, t_ns in enumerate(times):
+            writer.write("/clock", type_name, _ser(store, _clock(store, 1000 * i + t_ns), type_name), t_ns)
+    clock = read_topics(path)["/clock"]
+    assert list(clock.log_time_ns) == sorted(times)
+    stamps = [store.deserialize_cdr(clock.data(i), type_name).clock.nanosec for i in range(len(clock))]
+    assert stamps == [5000, 1010, 3020, 6020, 7020, 4030, 2040, 50]
+    _assert_read_topics_equals_read_messages(path)
+
+
+def test_read_topics_reads_chunks_written_without_message_indexes(
+    store: Typestore, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from mcap.writer import IndexType
+    from mcap.writer import Writer as McapWriter
+
+    def writer_without_message_indexes(*args: object, **kwargs: object) -> McapWriter:
+        return McapWriter(*args, index_types=IndexType.ALL & ~IndexType.MESSAGE, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(bag, "_McapWriter", writer_without_message_indexes)
+    path = tmp_path / "unindexed"
+    _write_run(store, path, steps=40, chunk_size=1024)
+    with open(path / "unindexed_0.mcap", "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.chunk_indexes
+    assert not any(c.message_index_offsets for c in summary.chunk_indexes)
+    _assert_read_topics_equals_read_messages(path)
+    _assert_read_topics_equals_read_messages(path, ["/joint_states"])
+
+
+def test_read_topics_refuses_a_bag_that_was_not_finalized(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "killed"
+    _write_run(store, path, steps=40, chunk_size=1024)
+    mcap_file = path / "killed_0.mcap"
+    mcap_file.write_bytes(mcap_file.read_bytes()[: mcap_file.stat().st_size // 2])
+    with pytest.raises(BagDamagedError):
+        read_topics(path)
 
 
 def test_chunks_close_by_size_and_by_wall_time(store: Typestore, tmp_path: Path) -> None:
