@@ -1,0 +1,350 @@
+"""Read many CDR messages of one byte layout at once, as numpy columns.
+
+Most topics of a bag repeat one byte layout: the same frame ids, joint names and array lengths,
+only the numbers change. Such messages are read as a table: every numeric field sits at the same
+byte offset in each of them, so one fancy index over the stacked payloads gives that field for the
+whole topic. :func:`layout_of` finds the offsets by walking one message along its type definition
+(the ``rosbags`` type store) with the CDR rules ROS 2 uses (XCDR1, plain CDR):
+
+- a payload starts with a 4-byte encapsulation header; byte 1 is 1 for little endian, 0 for big;
+- each primitive is aligned to its own size (at most 8) relative to the end of that header;
+- a string is a uint32 length (NUL included) and its bytes; a sequence is a uint32 count and its
+  elements (a sequence of primitives aligns its first element only when it has one);
+- a nested message has no alignment of its own, fixed-size arrays have no count.
+
+Two messages of one type have the same layout when their length and their *key bytes* are equal:
+the encapsulation header, every length prefix and every string's bytes (each field's offset
+depends only on the lengths before it). :func:`match` tests that for a stack of payloads;
+:class:`Stack` reads the fields of the matching ones. Messages that do not match are read with
+another layout, or with the general decoder through :class:`MessageColumns`, which gives the same
+columns from a message decoded by ``rosbags``.
+
+Field paths are the message's attribute names joined by dots; an element of a sequence or array
+of messages is indexed: ``points[0].transforms[0].translation.x``. A sequence or array of
+primitives is one field of `count` values (``position``); strings are read by path too
+(``header.frame_id``, ``name``).
+
+This module imports no ROS package.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from rosbags.interfaces import Nodetype
+
+from mm_description.errors import MmError
+
+__all__ = [
+    "CdrLayoutError",
+    "Columns",
+    "Field",
+    "Layout",
+    "MessageColumns",
+    "Stack",
+    "group_by_layout",
+    "layout_of",
+    "match",
+    "payload_rows",
+]
+
+#: Size [B] of each CDR primitive; also its alignment.
+PRIMITIVE_SIZES: dict[str, int] = {
+    "bool": 1, "byte": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
+    "int32": 4, "uint32": 4, "int64": 8, "uint64": 8, "float32": 4, "float64": 8,
+}
+#: numpy kind of each CDR primitive (byte order added per message).
+_NUMPY_KINDS: dict[str, str] = {
+    "bool": "u1", "byte": "u1", "char": "u1", "int8": "i1", "uint8": "u1", "int16": "i2",
+    "uint16": "u2", "int32": "i4", "uint32": "u4", "int64": "i8", "uint64": "u8",
+    "float32": "f4", "float64": "f8",
+}
+#: Size of the encapsulation header [B]; alignment counts from its end.
+ENCAPSULATION_SIZE = 4
+_INDEXED = re.compile(r"^(\w+)\[(\d+)\]$")
+
+Int64Array = NDArray[np.int64]
+
+
+class CdrLayoutError(MmError, ValueError):
+    """A payload does not fit its type (truncated, bad length), or uses what is not read here (wstring)."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """A run of `count` primitives of numpy `dtype` at byte `offset` of the payload [B]."""
+
+    offset: int
+    dtype: np.dtype
+    count: int
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where everything is in the messages of one byte layout of `type_name`.
+
+    `size`: payload length [B]. `fields`: numeric fields by path. `strings`: string fields and
+    sequences of strings by path (equal in every message of the layout). `key_offsets`, `key`:
+    the positions [B] and values of the key bytes (encapsulation header, length prefixes,
+    strings) that every message of this layout shares.
+    """
+
+    type_name: str
+    size: int
+    fields: Mapping[str, Field]
+    strings: Mapping[str, tuple[str, ...]]
+    key_offsets: Int64Array
+    key: NDArray[np.uint8]
+
+
+class _Walker:
+    """One pass over one payload along its type definition, collecting a :class:`Layout`."""
+
+    def __init__(self, data: bytes, typestore: Any) -> None:
+        if len(data) < ENCAPSULATION_SIZE:
+            raise CdrLayoutError(f"payload of {len(data)} B is shorter than the CDR encapsulation header")
+        if data[1] not in (0, 1):
+            raise CdrLayoutError(f"encapsulation kind {data[1]} is not plain CDR (0 big, 1 little endian)")
+        self.data = data
+        self.typestore = typestore
+        self.order = "<" if data[1] == 1 else ">"
+        self.pos = ENCAPSULATION_SIZE
+        self.fields: dict[str, Field] = {}
+        self.strings: dict[str, tuple[str, ...]] = {}
+        self.key_ranges: list[tuple[int, int]] = [(0, ENCAPSULATION_SIZE)]
+
+    def align(self, size: int) -> None:
+        rel = self.pos - ENCAPSULATION_SIZE
+        self.pos += -rel % size
+
+    def take(self, size: int) -> int:
+        """Offset of the next `size` bytes, which must exist; advances past them."""
+        start = self.pos
+        if start + size > len(self.data):
+            raise CdrLayoutError(f"payload of {len(self.data)} B ends inside a field at byte {start}")
+        self.pos += size
+        return start
+
+    def length_prefix(self) -> int:
+        """A uint32 string length or sequence count (a key range)."""
+        self.align(4)
+        start = self.take(4)
+        self.key_ranges.append((start, 4))
+        return int.from_bytes(self.data[start:start + 4], "little" if self.order == "<" else "big")
+
+    def string(self) -> str:
+        length = self.length_prefix()
+        if length < 1:
+            raise CdrLayoutError(f"string at byte {self.pos - 4} has length 0 (no terminating NUL)")
+        start = self.take(length)
+        self.key_ranges.append((start, length))
+        return self.data[start:start + length - 1].decode("utf-8", errors="strict")
+
+    def primitives(self, path: str, type_name: str, count: int) -> None:
+        size = PRIMITIVE_SIZES[type_name]
+        if count:
+            self.align(size)
+        start = self.take(size * count)
+        self.fields[path] = Field(offset=start, dtype=np.dtype(self.order + _NUMPY_KINDS[type_name]), count=count)
+
+    def message(self, type_name: str, prefix: str) -> None:
+        _, fields = self.typestore.fielddefs[type_name]
+        for name, (node, detail) in fields:
+            self.node(f"{prefix}{name}", node, detail)
+
+    def node(self, path: str, node: Nodetype, detail: Any) -> None:
+        if node == Nodetype.BASE:
+            self.base(path, detail[0], None)
+        elif node == Nodetype.NAME:
+            self.message(detail, f"{path}.")
+        elif node in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            (sub_node, sub_detail), length = detail
+            count = length if node == Nodetype.ARRAY else self.length_prefix()
+            if sub_node == Nodetype.BASE:
+                self.base(path, sub_detail[0], count)
+            elif sub_node == Nodetype.NAME:
+                for i in range(count):
+                    self.message(sub_detail, f"{path}[{i}].")
+            else:
+                raise CdrLayoutError(f"{path}: nested arrays are not a ROS 2 message type")
+        else:
+            raise CdrLayoutError(f"{path}: unknown node type {node!r}")
+
+    def base(self, path: str, type_name: str, count: int | None) -> None:
+        if type_name == "string":
+            self.strings[path] = tuple(self.string() for _ in range(1 if count is None else count))
+        elif type_name in PRIMITIVE_SIZES:
+            self.primitives(path, type_name, 1 if count is None else count)
+        else:
+            raise CdrLayoutError(f"{path}: type {type_name} is not read by this module")
+
+
+def layout_of(data: bytes, type_name: str, typestore: Any) -> Layout:
+    """The :class:`Layout` of the CDR payload `data` of `type_name` (``pkg/msg/Type``).
+
+    `typestore`: a ``rosbags`` type store that knows `type_name`. Raises
+    :class:`CdrLayoutError` if `data` is too short or has bytes left over, or uses a wstring.
+    """
+    walker = _Walker(bytes(data), typestore)
+    try:
+        walker.message(type_name, "")
+    except UnicodeDecodeError as exc:
+        raise CdrLayoutError(f"{type_name}: a string is not UTF-8 ({exc})") from exc
+    # rosbags' serializer and Fast CDR end the payload at the last field; allow its padding to 4 B.
+    if not 0 <= len(walker.data) - walker.pos < 4:
+        raise CdrLayoutError(f"{type_name}: payload of {len(walker.data)} B, but its fields end at byte {walker.pos}")
+    key_offsets = np.concatenate([np.arange(start, start + n, dtype=np.int64) for start, n in walker.key_ranges])
+    return Layout(
+        type_name=type_name,
+        size=len(walker.data),
+        fields=walker.fields,
+        strings=walker.strings,
+        key_offsets=key_offsets,
+        key=np.frombuffer(walker.data, dtype=np.uint8)[key_offsets],
+    )
+
+
+def payload_rows(buffer: NDArray[np.uint8], offsets: Int64Array, size: int) -> NDArray[np.uint8]:
+    """The `size`-byte payloads starting at `offsets` [B] in `buffer`, one per row (len(offsets) x size).
+
+    A view of `buffer` when the payloads follow each other there, else a copy.
+    """
+    offsets = np.asarray(offsets, dtype=np.int64)
+    n = len(offsets)
+    if n and offsets[-1] - offsets[0] == (n - 1) * size and np.all(np.diff(offsets) == size):
+        start = int(offsets[0])
+        return buffer[start:start + n * size].reshape(n, size)
+    return buffer[offsets[:, None] + np.arange(size, dtype=np.int64)[None, :]]
+
+
+def match(layout: Layout, rows: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    """Which payloads of `layout.size` bytes (one per row of `rows`) have `layout`'s key bytes."""
+    return (rows[:, layout.key_offsets] == layout.key[None, :]).all(axis=1)
+
+
+def group_by_layout(
+    buffer: NDArray[np.uint8], offsets: Int64Array, sizes: Int64Array, type_name: str, typestore: Any, *,
+    max_layouts: int = 16,
+) -> list[tuple[Layout | None, Int64Array]]:
+    """The payloads (`offsets`, `sizes` [B] in `buffer`) split by layout: ``(layout, indices)`` pairs.
+
+    Every payload is in one group. Layouts come in order of first appearance. Payloads whose
+    layout cannot be read here (:class:`CdrLayoutError`), and those left when `max_layouts`
+    layouts are found, form one last group with layout None: decode them with the general decoder.
+    """
+    offsets = np.asarray(offsets, dtype=np.int64)
+    sizes = np.asarray(sizes, dtype=np.int64)
+    remaining = np.arange(len(offsets))
+    groups: list[tuple[Layout | None, Int64Array]] = []
+    general: list[int] = []
+    while remaining.size and len(groups) < max_layouts:
+        first = int(remaining[0])
+        data = buffer[offsets[first]:offsets[first] + sizes[first]].tobytes()
+        try:
+            layout = layout_of(data, type_name, typestore)
+        except CdrLayoutError:
+            general.append(first)
+            remaining = remaining[1:]
+            continue
+        same = sizes[remaining] == layout.size
+        candidates = remaining[same]
+        same[same] = match(layout, payload_rows(buffer, offsets[candidates], layout.size))
+        groups.append((layout, remaining[same]))
+        remaining = remaining[~same]
+    general_indices = np.sort(np.concatenate([np.asarray(general, dtype=np.int64), remaining]))
+    if general_indices.size:
+        groups.append((None, general_indices.astype(np.int64)))
+    return groups
+
+
+class Columns(Protocol):
+    """Fields of n messages of one layout, by path: what the analysis decoders read."""
+
+    def __len__(self) -> int: ...
+
+    def number(self, path: str) -> NDArray[Any]:
+        """A scalar field of every message (n,). Raises KeyError if the layout has no such field."""
+        ...
+
+    def numbers(self, path: str) -> NDArray[Any]:
+        """A sequence or array of primitives of every message (n x count)."""
+        ...
+
+    def strings(self, path: str) -> tuple[str, ...]:
+        """A string field or sequence of strings, the same in every message."""
+        ...
+
+
+class Stack:
+    """The messages of one :class:`Layout`, read as columns: `rows` holds one payload per row (n x size)."""
+
+    def __init__(self, layout: Layout, rows: NDArray[np.uint8]) -> None:
+        if rows.ndim != 2 or rows.shape[1] != layout.size:
+            raise CdrLayoutError(f"rows of shape {rows.shape} are not payloads of {layout.size} B")
+        self.layout = layout
+        self.rows = rows
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def numbers(self, path: str) -> NDArray[Any]:
+        field = self.layout.fields[path]
+        width = field.dtype.itemsize * field.count
+        raw = np.ascontiguousarray(self.rows[:, field.offset:field.offset + width])
+        values = raw.view(field.dtype).reshape(len(self.rows), field.count)
+        return values.astype(field.dtype.newbyteorder("="), copy=False)
+
+    def number(self, path: str) -> NDArray[Any]:
+        field = self.layout.fields[path]
+        if field.count != 1:
+            raise KeyError(f"{path} holds {field.count} values, not one")
+        return self.numbers(path)[:, 0]
+
+    def strings(self, path: str) -> tuple[str, ...]:
+        return self.layout.strings[path]
+
+
+def _resolve(message: Any, path: str) -> Any:
+    """The attribute at `path` of a decoded message; IndexError for a missing element."""
+    value = message
+    for part in path.split("."):
+        indexed = _INDEXED.match(part)
+        if indexed:
+            value = getattr(value, indexed.group(1))[int(indexed.group(2))]
+        else:
+            value = getattr(value, part)
+    return value
+
+
+class MessageColumns:
+    """The :class:`Columns` of messages decoded by the general decoder (``rosbags`` objects)."""
+
+    def __init__(self, messages: Sequence[Any]) -> None:
+        self.messages = list(messages)
+
+    def __len__(self) -> int:
+        return len(self.messages)
+
+    def number(self, path: str) -> NDArray[Any]:
+        return np.array([_resolve(m, path) for m in self.messages])
+
+    def numbers(self, path: str) -> NDArray[Any]:
+        rows = [np.asarray(_resolve(m, path)) for m in self.messages]
+        if len({r.shape for r in rows}) > 1:
+            raise IndexError(f"{path} has different lengths in these messages")
+        return np.stack(rows) if rows else np.empty((0, 0))
+
+    def strings(self, path: str) -> tuple[str, ...]:
+        values = {_strings(_resolve(m, path)) for m in self.messages}
+        if len(values) != 1:
+            raise IndexError(f"{path} differs between these messages")
+        return values.pop()
+
+
+def _strings(value: Any) -> tuple[str, ...]:
+    return (value,) if isinstance(value, str) else tuple(value)
