@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.typesys import Stores, get_typestore
 
-from mm_bringup.bag import bag_info, read_messages
+from mm_bringup.bag import TopicMessages, bag_info, read_topics
+from mm_bringup.cdr import Columns, MessageColumns, Stack, group_by_layout, payload_rows
 from mm_description import kinematics as kin
 from mm_description import topics as T
 from mm_description.errors import MmError
@@ -48,68 +49,134 @@ class AnalysisError(MmError, ValueError):
     """The bag lacks what the analysis needs (a topic, or any common stamp)."""
 
 
-def _stamp_ns(header: Any) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+def _atan2(y: Array, x: Array) -> Array:
+    """atan2 of each pair, computed by ``math.atan2`` (libm): numpy's SIMD arctan2 may differ in the last bit."""
+    return np.fromiter(map(math.atan2, y.tolist(), x.tolist()), dtype=float, count=len(y))
 
 
-def _yaw(qz: float, qw: float, qx: float = 0.0, qy: float = 0.0) -> float:
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+def _yaw(qz: Array, qw: Array, qx: Array, qy: Array) -> Array:
+    """Heading phi [rad] of unit quaternions (rotation about z of the ZYX angles)."""
+    return _atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
-def _odom(msg: Any) -> list[float]:
-    p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-    return [p.x, p.y, _yaw(o.z, o.w, o.x, o.y), tw.linear.x, tw.angular.z]
+def _stamp_ns(m: Columns) -> NDArray[np.int64]:
+    """header.stamp of each message [ns]."""
+    return m.number("header.stamp.sec").astype(np.int64) * 1_000_000_000 + m.number("header.stamp.nanosec").astype(
+        np.int64)
 
 
-def _joints(names: Iterable[str]):  # noqa: ANN202 - returns a decoder
+def _odom(m: Columns) -> Array:
+    """nav_msgs/Odometry → x, y [m], phi [rad] in the pose frame; v [m/s], w [rad/s] in the child frame."""
+    p, o, tw = "pose.pose.position.", "pose.pose.orientation.", "twist.twist."
+    yaw = _yaw(m.number(o + "z"), m.number(o + "w"), m.number(o + "x"), m.number(o + "y"))
+    return np.column_stack([m.number(p + "x"), m.number(p + "y"), yaw, m.number(tw + "linear.x"),
+                            m.number(tw + "angular.z")])
+
+
+def _joints(names: Iterable[str]) -> Callable[[Columns], Array]:
+    """sensor_msgs/JointState → position, velocity, effort of each of `names` (NaN where absent)."""
     wanted = tuple(names)
 
-    def decode(msg: Any) -> list[float]:
-        index = {n: i for i, n in enumerate(msg.name)}
-        pos, vel, eff = msg.position, msg.velocity, msg.effort
+    def decode(m: Columns) -> Array:
+        index = {n: i for i, n in enumerate(m.strings("name"))}
+        values = (m.numbers("position"), m.numbers("velocity"), m.numbers("effort"))
+        nan = np.full(len(m), math.nan)
         out = []
         for n in wanted:
             i = index[n]
-            out += [pos[i] if len(pos) > i else math.nan, vel[i] if len(vel) > i else math.nan,
-                    eff[i] if len(eff) > i else math.nan]
-        return out
+            out += [v[:, i] if v.shape[1] > i else nan for v in values]
+        return np.column_stack(out)
 
     return decode
 
 
-def _effort(msg: Any) -> list[float]:
-    return [float(v) for v in msg.effort]
+def _effort(m: Columns) -> Array:
+    """sensor_msgs/JointState → its efforts [N m]."""
+    return m.numbers("effort").astype(float)
 
 
-def _multidof(msg: Any) -> list[float]:
-    pt = msg.points[0]
-    tr, ve, ac = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
-    r = tr.rotation
-    return [tr.translation.x, tr.translation.y, _yaw(r.z, r.w, r.x, r.y),
-            ve.linear.x, ve.angular.z, ac.linear.x, ac.angular.z]
+def _multidof(m: Columns) -> Array:
+    """First point of a MultiDOFJointTrajectory → x, y [m], phi [rad], v, w, v_dot, w_dot (SI)."""
+    pt = "points[0]."
+    tr, ve, ac = pt + "transforms[0].", pt + "velocities[0].", pt + "accelerations[0]."
+    yaw = _yaw(m.number(tr + "rotation.z"), m.number(tr + "rotation.w"), m.number(tr + "rotation.x"),
+               m.number(tr + "rotation.y"))
+    return np.column_stack([m.number(tr + "translation.x"), m.number(tr + "translation.y"), yaw,
+                            m.number(ve + "linear.x"), m.number(ve + "angular.z"),
+                            m.number(ac + "linear.x"), m.number(ac + "angular.z")])
 
 
-def _arm_ref(msg: Any) -> list[float]:
-    pt = msg.points[0]
-    return [*pt.positions, *pt.velocities, *pt.accelerations]
+def _arm_ref(m: Columns) -> Array:
+    """First point of a JointTrajectory → positions [rad], velocities [rad/s], accelerations [rad/s^2]."""
+    pt = "points[0]."
+    return np.hstack([m.numbers(pt + "positions"), m.numbers(pt + "velocities"), m.numbers(pt + "accelerations")])
 
 
-def _point(msg: Any) -> list[float]:
-    return [msg.point.x, msg.point.y, msg.point.z]
+def _point(m: Columns) -> Array:
+    """geometry_msgs/PointStamped → x, y, z [m]."""
+    return np.column_stack([m.number("point.x"), m.number("point.y"), m.number("point.z")])
 
 
-_DECODERS = {
-    T.GROUND_TRUTH_ODOM.name: _odom,
-    T.ODOM.name: _odom,
-    T.JOINT_STATES.name: _joints(T.WHEEL_JOINTS + T.ARM_JOINTS),
-    T.GROUND_TRUTH_JOINT_STATES.name: _joints(T.WHEEL_JOINTS + T.ARM_JOINTS),
-    T.REFERENCE_PLATFORM.name: _multidof,
-    T.REFERENCE_ARM.name: _arm_ref,
-    T.REFERENCE_END_EFFECTOR.name: _point,
-    T.PLATFORM_DESIRED_VELOCITY.name: _multidof,
-    T.WHEEL_EFFORT.name: _effort,
-    T.ARM_EFFORT.name: _effort,
+#: Per topic: the decoder of its messages and the width of its rows.
+_DECODERS: dict[str, tuple[Callable[[Columns], Array], int]] = {
+    T.GROUND_TRUTH_ODOM.name: (_odom, 5),
+    T.ODOM.name: (_odom, 5),
+    T.JOINT_STATES.name: (_joints(T.WHEEL_JOINTS + T.ARM_JOINTS), 15),
+    T.GROUND_TRUTH_JOINT_STATES.name: (_joints(T.WHEEL_JOINTS + T.ARM_JOINTS), 15),
+    T.REFERENCE_PLATFORM.name: (_multidof, 7),
+    T.REFERENCE_ARM.name: (_arm_ref, 9),
+    T.REFERENCE_END_EFFECTOR.name: (_point, 3),
+    T.PLATFORM_DESIRED_VELOCITY.name: (_multidof, 7),
+    T.WHEEL_EFFORT.name: (_effort, 2),
+    T.ARM_EFFORT.name: (_effort, 3),
 }
+
+
+@dataclass(frozen=True)
+class TopicSeries:
+    """One topic decoded: its messages' header stamps [ns] and one row of values each (bag order)."""
+
+    stamps_ns: NDArray[np.int64]
+    rows: Array
+
+
+def decode_topic(messages: TopicMessages, *, vectorized: bool = True) -> TopicSeries:
+    """Stamps and rows (:data:`_DECODERS`) of every message of one topic.
+
+    `vectorized`: read the messages that share a byte layout as columns (:mod:`mm_bringup.cdr`);
+    False decodes each message with the general decoder (``rosbags``), as a reference. The
+    messages the fast path cannot read go to the general decoder either way.
+
+    Raises :class:`AnalysisError` for a message without the fields its row needs.
+    """
+    decoder, width = _DECODERS[messages.topic]
+    n = len(messages)
+    stamps = np.zeros(n, dtype=np.int64)
+    rows = np.full((n, width), math.nan)
+    if vectorized:
+        groups = group_by_layout(messages.buffer, messages.offsets, messages.sizes, messages.type, _TYPESTORE)
+    else:
+        groups = [(None, np.arange(n))]
+    for layout, indices in groups:
+        if layout is not None:
+            payloads = payload_rows(messages.buffer, messages.offsets[indices], layout.size)
+            parts = [(indices, Stack(layout, payloads))]
+        else:  # one message at a time: each may have its own fields
+            parts = [(indices[k:k + 1], MessageColumns([_TYPESTORE.deserialize_cdr(messages.data(int(i)),
+                                                                                    messages.type)]))
+                     for k, i in enumerate(indices)]
+        for where, columns in parts:
+            try:
+                stamps[where] = _stamp_ns(columns)
+                values = decoder(columns)
+            except (KeyError, IndexError) as exc:
+                stamp = int(stamps[where[0]])
+                raise AnalysisError(f"malformed {messages.topic} message at stamp {stamp} ns: {exc!r}") from exc
+            if values.shape != (len(where), width):
+                raise AnalysisError(f"malformed {messages.topic} message at stamp {int(stamps[where[0]])} ns: "
+                                    f"{values.shape[1]} values where the analysis reads {width}")
+            rows[where] = values
+    return TopicSeries(stamps_ns=stamps, rows=rows)
 
 
 @dataclass(frozen=True)
@@ -152,50 +219,69 @@ class RunData:
         return joints[:, 7::3]
 
 
-def load_run(bag_dir: str | Path) -> RunData:
-    """Decode a bag into per-tick arrays aligned on the stamps of `/ground_truth/odom`."""
+def _last_per_stamp(series: TopicSeries) -> TopicSeries:
+    """The series with one row per stamp, sorted by stamp: of repeated stamps the last message wins."""
+    reversed_stamps = series.stamps_ns[::-1]
+    stamps, first_in_reversed = np.unique(reversed_stamps, return_index=True)
+    keep = len(reversed_stamps) - 1 - first_in_reversed
+    return TopicSeries(stamps_ns=stamps, rows=series.rows[keep])
+
+
+def load_run(bag_dir: str | Path, *, vectorized: bool = True) -> RunData:
+    """Decode a bag into per-tick arrays on the stamps that every required topic has.
+
+    One pass over the bag (:func:`mm_bringup.bag.read_topics`); each topic decoded by
+    :func:`decode_topic` (`vectorized`: see there). Of two messages of one topic with the same
+    header stamp, the later one in the bag counts.
+    """
     bag_dir = Path(bag_dir)
-    series: dict[str, dict[int, list[float]]] = {name: {} for name in _DECODERS}
-    types = {}
-    for topic, type_name, _log_ns, data in read_messages(bag_dir, topics=list(_DECODERS)):
-        msg = _TYPESTORE.deserialize_cdr(data, type_name)
-        types[topic] = type_name
-        stamp = _stamp_ns(msg.header)
-        try:
-            series[topic][stamp] = _DECODERS[topic](msg)
-        except (KeyError, IndexError) as exc:
-            raise AnalysisError(f"{bag_dir}: malformed {topic} message at stamp {stamp} ns: {exc!r}") from exc
-    if not series[T.GROUND_TRUTH_ODOM.name]:
+    info = bag_info(bag_dir)
+    read = read_topics(bag_dir, topics=list(_DECODERS))
+    series: dict[str, TopicSeries] = {}
+    for name in _DECODERS:
+        if name in read and len(read[name]):
+            try:
+                series[name] = _last_per_stamp(decode_topic(read[name], vectorized=vectorized))
+            except AnalysisError as exc:
+                raise AnalysisError(f"{bag_dir}: {exc}") from exc
+    if T.GROUND_TRUTH_ODOM.name not in series:
         raise AnalysisError(f"{bag_dir}: no {T.GROUND_TRUTH_ODOM.name} messages; not a bag of this graph")
     required = (T.GROUND_TRUTH_ODOM.name, T.ODOM.name, T.JOINT_STATES.name, T.REFERENCE_PLATFORM.name,
                 T.REFERENCE_ARM.name)
     for name in required:
-        if not series[name]:
+        if name not in series:
             raise AnalysisError(f"{bag_dir}: topic {name} is missing or empty; the analysis needs {required}")
-    stamps = sorted(set.intersection(*(set(series[n]) for n in required)))
-    if not stamps:
+    stamps = series[required[0]].stamps_ns
+    for name in required[1:]:
+        stamps = np.intersect1d(stamps, series[name].stamps_ns, assume_unique=True)
+    if not stamps.size:
         raise AnalysisError(f"{bag_dir}: the topics {required} share no stamp")
 
-    def column(name: str, width: int) -> Array:
-        rows = series[name]
-        nan = [math.nan] * width
-        return np.array([rows.get(s, nan) for s in stamps], dtype=float).reshape(len(stamps), width)
+    def column(name: str) -> Array:
+        """The topic's rows on `stamps`; NaN where it has no message."""
+        width = _DECODERS[name][1]
+        out = np.full((len(stamps), width), math.nan)
+        if name in series:
+            s = series[name]
+            where = np.minimum(np.searchsorted(s.stamps_ns, stamps), len(s.stamps_ns) - 1)
+            found = s.stamps_ns[where] == stamps
+            out[found] = s.rows[where[found]]
+        return out
 
-    info = bag_info(bag_dir)
     return RunData(
-        t=np.array(stamps, dtype=float) * 1e-9,
-        gt_odom=column(T.GROUND_TRUTH_ODOM.name, 5),
-        odom=column(T.ODOM.name, 5),
-        gt_joints=column(T.GROUND_TRUTH_JOINT_STATES.name, 15),
-        joints=column(T.JOINT_STATES.name, 15),
-        ref_platform=column(T.REFERENCE_PLATFORM.name, 7),
-        ref_arm=column(T.REFERENCE_ARM.name, 9),
-        V_des=column(T.PLATFORM_DESIRED_VELOCITY.name, 7),
-        ee_des=column(T.REFERENCE_END_EFFECTOR.name, 3),
-        wheel_effort=column(T.WHEEL_EFFORT.name, 2),
-        arm_effort=column(T.ARM_EFFORT.name, 3),
-        counts=dict(info.counts) if hasattr(info, "counts") else {},
-        info=dict(getattr(info, "custom_data", {}) or {}),
+        t=stamps.astype(float) * 1e-9,
+        gt_odom=column(T.GROUND_TRUTH_ODOM.name),
+        odom=column(T.ODOM.name),
+        gt_joints=column(T.GROUND_TRUTH_JOINT_STATES.name),
+        joints=column(T.JOINT_STATES.name),
+        ref_platform=column(T.REFERENCE_PLATFORM.name),
+        ref_arm=column(T.REFERENCE_ARM.name),
+        V_des=column(T.PLATFORM_DESIRED_VELOCITY.name),
+        ee_des=column(T.REFERENCE_END_EFFECTOR.name),
+        wheel_effort=column(T.WHEEL_EFFORT.name),
+        arm_effort=column(T.ARM_EFFORT.name),
+        counts=dict(info.counts),
+        info={},
     )
 
 
@@ -228,12 +314,26 @@ def _table(errors: Array, arm_mask: Array, reducer) -> dict[str, float]:  # noqa
     }
 
 
-def lyapunov_series(run: RunData, *, K: Array, params: RobotParams = PAPER, armature: bool = True) -> dict[str, Array]:
-    """V1, V2, V3 of eq. 38-39 along the run, recomputed from the recorded truth (needs V_des).
+def _quadratic_forms(a: Array, A: Array) -> Array:
+    """0.5 a_k^T A_k a_k for each k (a: n x m, A: n x m x m), in the order ``0.5 * a @ A @ a`` computes it."""
+    return ((0.5 * a)[:, None, :] @ A @ a[:, :, None])[:, 0, 0]
 
-    z = V - V_des (eq. 20), r = e_dot + K e (eq. 22) with e = q_r_des - q_r.
+
+def lyapunov_series(run: RunData, *, K: Array, params: RobotParams = PAPER, armature: bool = True) -> dict[str, Array]:
+    """V1, V2, V3 of eq. 38-39 along the run [J], recomputed from the recorded truth (needs V_des).
+
+    z = V - V_des (eq. 20), r = e_dot + K e (eq. 22) with e = q_r_des - q_r; x = [S z; -r] (eq. 38);
+    V1 = 1/2 z^T M11_bar z, V2 = 1/2 r^T M22 r, V3 = 1/2 x^T M x. NaN at ticks without z or r.
+
+    M(q) = P^T M8 P per tick, as :meth:`mm_description.dynamics.Model.terms` computes it (M8:
+    Pinocchio's CRBA, P: :meth:`~mm_description.dynamics.Model.projection`); the products of all
+    ticks are then taken at once with numpy's stacked matmul, which makes the same BLAS call per
+    tick as the 2-D product, so each value is bit for bit the per-tick one (a test checks it).
+    M does not depend on velocities, so C and G are not computed.
     """
-    from mm_description.dynamics import Model  # Pinocchio: only when asked for
+    import pinocchio as pin  # noqa: PLC0415 - Pinocchio only when asked for
+
+    from mm_description.dynamics import Model  # noqa: PLC0415
 
     model = Model(params, armature=armature)
     q = run.q(true=True)
@@ -242,17 +342,25 @@ def lyapunov_series(run: RunData, *, K: Array, params: RobotParams = PAPER, arma
     e = run.ref_arm[:, :3] - q[:, 3:]
     e_dot = run.ref_arm[:, 3:6] - run.q_r_dot(true=True)
     r = e_dot + e @ np.asarray(K).T
-    V1, V2, V3 = (np.full(len(run.t), math.nan) for _ in range(3))
-    for k in range(len(run.t)):
-        if not (np.isfinite(z[k]).all() and np.isfinite(r[k]).all()):
-            continue
-        q_dot = np.concatenate([kin.S(q[k, 2], params.d) @ V[k], run.q_r_dot(true=True)[k]])
-        t = model.terms(q[k], q_dot)
-        x = np.concatenate([t.S @ z[k], -r[k]])
-        V1[k] = 0.5 * z[k] @ t.M11_bar @ z[k]
-        V2[k] = 0.5 * r[k] @ t.M22 @ r[k]
-        V3[k] = 0.5 * x @ t.M @ x
-    return {"V1": V1, "V2": V2, "V3": V3}
+    ticks = np.flatnonzero(np.isfinite(z).all(axis=1) & np.isfinite(r).all(axis=1))
+    n_v = model.pin_model.nv
+    M8 = np.empty((len(ticks), n_v, n_v))
+    P = np.empty((len(ticks), n_v, len(q[0])))
+    S = np.empty((len(ticks), 3, 2))
+    zero_velocity = np.zeros(q.shape[1])
+    for j, k in enumerate(ticks):
+        M8[j] = pin.crba(model.pin_model, model.pin_data, model.pin_q(q[k]))
+        P[j] = model.projection(q[k], zero_velocity)[0]  # P does not depend on q_dot
+        S[j] = kin.S(q[k, 2], params.d)
+    M = P.transpose(0, 2, 1) @ (M8 @ P)
+    M11_bar = S.transpose(0, 2, 1) @ M[:, :3, :3] @ S
+    z_k, r_k = z[ticks], r[ticks]
+    x = np.concatenate([(S @ z_k[:, :, None])[:, :, 0], -r_k], axis=1)
+    out = {name: np.full(len(run.t), math.nan) for name in ("V1", "V2", "V3")}
+    out["V1"][ticks] = _quadratic_forms(z_k, M11_bar)
+    out["V2"][ticks] = _quadratic_forms(r_k, M[:, 3:, 3:])
+    out["V3"][ticks] = _quadratic_forms(x, M)
+    return out
 
 
 def compute_metrics(run: RunData, *, info: Mapping[str, Any] | None = None,

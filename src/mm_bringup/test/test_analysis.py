@@ -128,3 +128,197 @@ def test_a_bag_without_ground_truth_is_refused(tmp_path: Path) -> None:
         _write(bag, T.ODOM, _odom(0, 0.0, 0.0, 0.0), 0)
     with pytest.raises(AnalysisError, match="ground_truth"):
         load_run(path)
+
+
+# ---------------------------------------------------------------- fast decoding vs general decoder
+
+
+def _reference_run_arrays(bag_dir: Path) -> dict[str, np.ndarray]:
+    """The per-tick arrays, decoded message by message with rosbags (the analysis before issue 6).
+
+    Every topic keyed by header stamp, the later message winning; rows on the sorted stamps that
+    every required topic has; NaN rows where an optional topic has no message.
+    """
+    from mm_bringup.bag import read_messages
+
+    def yaw(o) -> float:  # noqa: ANN001
+        return math.atan2(2.0 * (o.w * o.z + o.x * o.y), 1.0 - 2.0 * (o.y * o.y + o.z * o.z))
+
+    def odom(m) -> list[float]:  # noqa: ANN001
+        p, tw = m.pose.pose.position, m.twist.twist
+        return [p.x, p.y, yaw(m.pose.pose.orientation), tw.linear.x, tw.angular.z]
+
+    def joints(m) -> list[float]:  # noqa: ANN001
+        index = {n: i for i, n in enumerate(m.name)}
+        out = []
+        for n in T.WHEEL_JOINTS + T.ARM_JOINTS:
+            i = index[n]
+            out += [float(a[i]) if len(a) > i else math.nan for a in (m.position, m.velocity, m.effort)]
+        return out
+
+    def multidof(m) -> list[float]:  # noqa: ANN001
+        pt = m.points[0]
+        tr, ve, ac = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
+        return [tr.translation.x, tr.translation.y, yaw(tr.rotation), ve.linear.x, ve.angular.z, ac.linear.x,
+                ac.angular.z]
+
+    def arm(m) -> list[float]:  # noqa: ANN001
+        pt = m.points[0]
+        return [*pt.positions, *pt.velocities, *pt.accelerations]
+
+    decoders = {
+        T.GROUND_TRUTH_ODOM.name: ("gt_odom", odom, 5), T.ODOM.name: ("odom", odom, 5),
+        T.GROUND_TRUTH_JOINT_STATES.name: ("gt_joints", joints, 15), T.JOINT_STATES.name: ("joints", joints, 15),
+        T.REFERENCE_PLATFORM.name: ("ref_platform", multidof, 7), T.REFERENCE_ARM.name: ("ref_arm", arm, 9),
+        T.PLATFORM_DESIRED_VELOCITY.name: ("V_des", multidof, 7),
+        T.REFERENCE_END_EFFECTOR.name: ("ee_des", lambda m: [m.point.x, m.point.y, m.point.z], 3),
+        T.WHEEL_EFFORT.name: ("wheel_effort", lambda m: [float(v) for v in m.effort], 2),
+        T.ARM_EFFORT.name: ("arm_effort", lambda m: [float(v) for v in m.effort], 3),
+    }
+    series: dict[str, dict[int, list[float]]] = {topic: {} for topic in decoders}
+    for topic, type_name, _, data in read_messages(bag_dir, topics=list(decoders)):
+        msg = TS.deserialize_cdr(data, type_name)
+        series[topic][msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec] = decoders[topic][1](msg)
+    required = (T.GROUND_TRUTH_ODOM.name, T.ODOM.name, T.JOINT_STATES.name, T.REFERENCE_PLATFORM.name,
+                T.REFERENCE_ARM.name)
+    stamps = sorted(set.intersection(*(set(series[n]) for n in required)))
+    out = {"t": np.array(stamps, dtype=float) * 1e-9}
+    for topic, (field, _, width) in decoders.items():
+        out[field] = np.array([series[topic].get(s, [math.nan] * width) for s in stamps], dtype=float)
+    return out
+
+
+def _effort_state(k: int, names: tuple[str, ...]):  # noqa: ANN202
+    return M["sensor_msgs/msg/JointState"](header=_header(k, ""), name=list(names), position=np.zeros(0),
+                                           velocity=np.zeros(0), effort=np.linspace(-1.0, 1.0, len(names)) * k)
+
+
+def _point_stamped(k: int):  # noqa: ANN202
+    return M["geometry_msgs/msg/PointStamped"](header=_header(k), point=M["geometry_msgs/msg/Point"](
+        x=0.01 * k, y=0.5, z=0.4 + 1e-4 * k))
+
+
+def _varied_joints(k: int, q_r: np.ndarray):  # noqa: ANN202
+    """A JointState as the bridge publishes it, with velocities and efforts that change each tick."""
+    msg = _joints(k, q_r)
+    msg.velocity = np.linspace(-0.5, 0.5, 5) * math.sin(k)
+    msg.effort = np.linspace(0.1, 0.9, 5) * k
+    return msg
+
+
+@pytest.fixture(scope="module")
+def graph_like_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Every topic the analysis reads, with the graph's layouts, and a few messages that differ.
+
+    Odd messages: a JointState with the joints in another order plus a caster joint; one without
+    efforts; a big-endian Odometry; an Odometry with another child frame; a JointTrajectory point
+    with efforts; an arm reference sent twice for one stamp (the second counts); a lost platform
+    reference; an extra end-effector message at a stamp no other topic has.
+    """
+    path = tmp_path_factory.mktemp("graph_like") / "bag"
+    n = 120
+    with BagWriter(path, chunk_size=4096) as bag:
+        for k in range(n):
+            t = k / RATE
+            phi = 0.3 * math.sin(t)
+            q_des = np.array([0.5, 0.8, 0.6]) + 0.01 * k
+            q = q_des - 0.001 * np.array([1.0, -2.0, 3.0]) * math.cos(k)
+            gt = _odom(k, 0.1 * t - 0.01, 0.02 * t, phi)
+            gt.twist.twist.linear.x, gt.twist.twist.angular.z = 0.1 + 0.01 * math.sin(k), 0.2 * math.cos(k)
+            if k == 11:
+                gt.child_frame_id = "base_footprint"
+            little = k != 23
+            bag.write(T.GROUND_TRUTH_ODOM.name, T.GROUND_TRUTH_ODOM.type,
+                      TS.serialize_cdr(gt, T.GROUND_TRUTH_ODOM.type, little_endian=little), int(t * 1e9))
+            _write(bag, T.ODOM, _odom(k, 0.1 * t - 0.02, 0.02 * t, phi + 0.01), k)
+            joints = _varied_joints(k, q)
+            if k == 31:
+                order = [4, 0, 3, 1, 2]
+                joints = M["sensor_msgs/msg/JointState"](
+                    header=joints.header, name=[joints.name[i] for i in order] + ["caster"],
+                    position=np.append(joints.position[order], 9.0), velocity=np.append(joints.velocity[order], 9.0),
+                    effort=np.append(joints.effort[order], 9.0))
+            if k == 32:
+                joints.effort = np.zeros(0)
+            _write(bag, T.JOINT_STATES, joints, k)
+            _write(bag, T.GROUND_TRUTH_JOINT_STATES, _varied_joints(k, q + 1e-4), k)
+            if k != 50:
+                _write(bag, T.REFERENCE_PLATFORM, _platform_ref(k, 0.1 * t, 0.02 * t, phi), k)
+            arm_ref = _arm_ref(k, q_des)
+            arm_ref.points[0].velocities = np.array([0.01, -0.02, 0.03]) * k
+            if k == 60:
+                arm_ref.points[0].effort = np.ones(3)
+            _write(bag, T.REFERENCE_ARM, arm_ref, k)
+            if k == 70:
+                arm_ref.points[0].positions = q_des + 0.5  # the same stamp again: this one counts
+                _write(bag, T.REFERENCE_ARM, arm_ref, k)
+            v_des = _platform_ref(k, 0.0, 0.0, 0.0)
+            v_des.points[0].velocities[0].linear.x, v_des.points[0].velocities[0].angular.z = 0.1, 0.05 * math.sin(k)
+            _write(bag, T.PLATFORM_DESIRED_VELOCITY, v_des, k)
+            _write(bag, T.REFERENCE_END_EFFECTOR, _point_stamped(k), k)
+            _write(bag, T.WHEEL_EFFORT, _effort_state(k, T.WHEEL_JOINTS), k)
+            _write(bag, T.ARM_EFFORT, _effort_state(k, T.ARM_JOINTS), k)
+        _write(bag, T.REFERENCE_END_EFFECTOR, _point_stamped(n + 5), n + 5)
+    return path
+
+
+def _assert_run_equals(run, arrays: dict[str, np.ndarray]) -> None:  # noqa: ANN001
+    for name, want in arrays.items():
+        got = getattr(run, name)
+        assert got.shape == want.shape, name
+        assert np.array_equal(got, want, equal_nan=True), name
+
+
+def test_fast_decoding_equals_rosbags_message_by_message(graph_like_bag: Path) -> None:
+    reference = _reference_run_arrays(graph_like_bag)
+    assert len(reference["t"]) == 119  # the lost platform reference
+    assert np.isnan(reference["joints"][32, 2::3]).all() and not np.isnan(reference["joints"][31]).any()
+    _assert_run_equals(load_run(graph_like_bag), reference)
+    _assert_run_equals(load_run(graph_like_bag, vectorized=False), reference)
+
+
+def test_the_later_of_two_messages_with_one_stamp_counts(graph_like_bag: Path) -> None:
+    run = load_run(graph_like_bag)
+    k = int(np.flatnonzero(np.isclose(run.t, 70 / RATE))[0])
+    assert run.ref_arm[k, :3] == pytest.approx(np.array([0.5, 0.8, 0.6]) + 0.7 + 0.5)
+
+
+def test_a_message_without_a_wanted_joint_is_reported_with_its_topic_and_stamp(tmp_path: Path) -> None:
+    path = tmp_path / "bag"
+    with BagWriter(path) as bag:
+        _write(bag, T.GROUND_TRUTH_ODOM, _odom(0, 0.0, 0.0, 0.0), 0)
+        broken = _joints(3, np.zeros(3))
+        broken.name = ["a", "b", "c", "d", "e"]
+        _write(bag, T.JOINT_STATES, broken, 3)
+    for vectorized in (True, False):
+        with pytest.raises(AnalysisError, match=r"malformed /joint_states message at stamp 30000000 ns"):
+            load_run(path, vectorized=vectorized)
+
+
+def test_lyapunov_series_equals_the_per_tick_products_bit_for_bit(graph_like_bag: Path) -> None:
+    """V1, V2, V3 (eq. 38-39) from the stacked products equal the products of one tick at a time."""
+    import pinocchio as pin
+
+    from mm_bringup.analysis import lyapunov_series
+    from mm_description import kinematics as kin
+    from mm_description.dynamics import Model
+    from mm_description.params import PAPER
+
+    run = load_run(graph_like_bag)
+    K = np.diag([17.5, 25.0, 15.2])
+    got = lyapunov_series(run, K=K)
+    model = Model(PAPER)
+    q = run.q(true=True)
+    z = run.gt_odom[:, 3:5] - run.V_des[:, 3:5]
+    r = run.ref_arm[:, 3:6] - run.q_r_dot(true=True) + (run.ref_arm[:, :3] - q[:, 3:]) @ K.T
+    assert np.isfinite(got["V3"]).sum() == len(run.t) > 100
+    for k in range(len(run.t)):
+        P, _ = model.projection(q[k], np.zeros(6))
+        M6 = P.T @ (pin.crba(model.pin_model, model.pin_data, model.pin_q(q[k])) @ P)
+        S = kin.S(q[k, 2], PAPER.d)
+        x = np.concatenate([S @ z[k], -r[k]])
+        assert got["V1"][k] == 0.5 * z[k] @ (S.T @ M6[:3, :3] @ S) @ z[k]
+        assert got["V2"][k] == 0.5 * r[k] @ M6[3:, 3:] @ r[k]
+        assert got["V3"][k] == 0.5 * x @ M6 @ x
+    # the same M as the model's own (up to rounding: Model.terms may take another path to it)
+    np.testing.assert_allclose(M6, model.terms(q[-1], np.zeros(6)).M, rtol=1e-12, atol=1e-12)
