@@ -13,7 +13,8 @@ the core count and the git commit):
 - ``dds``: graph tick time minus in-process tick time, and the messages published per tick (both modes);
 - ``law:*``: per-tick cost of each law on the states of an in-process run, median and p99;
 - ``analysis``: ``mm analyze`` (:func:`mm_bringup.run.analyse_bag`) on the graph's 500 Hz bag
-  [messages/s], and the bag size;
+  [messages/s], figures included, and the bag size; ``analysis:metrics`` and ``analysis:figures``: its
+  two paths (bag to metrics.json and report.md; the figures) measured again, each on its own;
 - ``realtime``: the graph in real-time mode: achieved rate, loop jitter p50/p99, missed deadlines (both modes).
 
 Real-time factor (RTF) = sim seconds per wall second. No figure is asserted anywhere: the table
@@ -237,17 +238,64 @@ def run_graph(rate_hz: float, duration_s: float, out: Path, *, realtime: bool = 
                     ticks=counts.get("/clock", 0), failures=tuple(result.failures))
 
 
-def bench_analysis(bag: Path, out: Path) -> tuple[float, int, int]:
-    """(messages/s, messages, bag size [B]) of `mm analyze` (:func:`mm_bringup.run.analyse_bag`) on `bag`."""
+@dataclass(frozen=True)
+class AnalysisTiming:
+    """`mm analyze` on one bag. `messages`: all messages of the bag; `bag_bytes`: its size [B].
+
+    `total_s`, `total_cpu_s`: wall and CPU time of :func:`mm_bringup.run.analyse_bag` [s], figures
+    included. Then its two paths, each run again on its own [s, wall]: `metrics_s` loads the bag and
+    writes metrics.json and report.md (Lyapunov values included), `figures_s` writes the figures.
+    """
+
+    messages: int
+    bag_bytes: int
+    total_s: float
+    total_cpu_s: float
+    metrics_s: float
+    figures_s: float
+
+
+def bench_analysis(bag: Path, out: Path) -> AnalysisTiming:
+    """Time `mm analyze` (:func:`mm_bringup.run.analyse_bag`) on `bag`, then its metrics and figures paths apart.
+
+    The paths are those of ``analyse_bag``: :func:`~mm_bringup.analysis.load_run`, the Lyapunov series
+    with the run's gains (run.json beside the bag), metrics and report; then
+    :func:`~mm_bringup.figures.write_figures` on the loaded run. Outputs go under `out`.
+    """
+    from mm_bringup import analysis
     from mm_bringup.bag import bag_info
+    from mm_bringup.figures import write_figures
     from mm_bringup.run import analyse_bag
+    from mm_control.gains import load_gains
 
     info = bag_info(bag)
     messages = sum(info.counts.values())
     size = sum(p.stat().st_size for p in Path(bag).iterdir() if p.is_file())
-    t0 = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     analyse_bag(bag, out)
-    return messages / (time.perf_counter() - t0), messages, size
+    total_s, total_cpu_s = time.perf_counter() - wall, time.process_time() - cpu
+
+    try:
+        run_info = json.loads((Path(bag).parent / "run.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        run_info = {}
+    alone = out / "paths-alone"
+    alone.mkdir(parents=True, exist_ok=True)
+    wall = time.perf_counter()
+    run = analysis.load_run(bag)
+    lyap = None
+    if bool(np.isfinite(run.V_des[:, 3]).any()):
+        lyap = analysis.lyapunov_series(run, K=load_gains(run_info.get("gains")).arm.K)
+    metrics = analysis.compute_metrics(run, info=run_info, V3=None if lyap is None else lyap["V3"])
+    analysis.write_metrics(metrics, alone / "metrics.json")
+    analysis.write_report(metrics, alone / "report.md")
+    metrics_s = time.perf_counter() - wall
+    wall = time.perf_counter()
+    write_figures(run, alone / "figures", controller=str(metrics["controller"]),
+                  arm_window_s=tuple(metrics["window"]["arm_s"]), lyapunov=lyap)
+    figures_s = time.perf_counter() - wall
+    return AnalysisTiming(messages=messages, bag_bytes=size, total_s=total_s, total_cpu_s=total_cpu_s,
+                          metrics_s=metrics_s, figures_s=figures_s)
 
 
 def _target(name: str, rate: float | None, value: float) -> str:
@@ -315,8 +363,14 @@ def bench(options: BenchOptions) -> list[Row]:
             if rate == 500.0 and analysed_bag is None:
                 analysed_bag = g.out / "bag"
     if analysed_bag is not None:
-        rate_msgs, n, size = bench_analysis(analysed_bag, out / "analysis")
-        add("analysis", None, rate_msgs, "msg/s", f"{n} messages, bag {size / 1e6:.1f} MB ({analysed_bag})")
+        a = bench_analysis(analysed_bag, out / "analysis")
+        add("analysis", None, a.messages / a.total_s, "msg/s",
+            f"`mm analyze`, figures included: {a.messages} messages, bag {a.bag_bytes / 1e6:.1f} MB, "
+            f"{a.total_s:.2f} s wall, {a.total_cpu_s:.2f} s CPU ({a.messages / a.total_cpu_s:,.0f} msg/s of CPU); "
+            f"its paths alone: metrics {a.metrics_s:.2f} s, figures {a.figures_s:.2f} s ({analysed_bag})")
+        add("analysis:metrics", None, a.messages / a.metrics_s, "msg/s",
+            "load_run + Lyapunov + metrics.json + report.md, without the figures")
+        add("analysis:figures", None, a.figures_s, "s", "write_figures: the paper's Figs. 5-10 (or 11-12) + Lyapunov")
     if options.realtime_s > 0:
         for mode, compose in GRAPH_MODES:
             for rate in options.rates:
