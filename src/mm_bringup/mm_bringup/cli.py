@@ -86,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", choices=["decentralized", "computed_torque"], default="decentralized",
                      help="control strategy (default: decentralized, eq. 17/25/32)")
     run.add_argument("--trajectory", default="paper", help="trajectory name or YAML/CSV file (default: paper)")
-    run.add_argument("--hardware", default="paper", help="hardware preset: paper | ideal (default: paper)")
+    run.add_argument("--hardware", default="paper",
+                     help="hardware preset (paper | paper_no_coulomb | ideal) or a hardware YAML file (default: paper)")
     run.add_argument("--gains", type=Path, default=None, metavar="FILE",
                      help="controller gains, a ROS 2 params file like mm_control/config/gains.yaml "
                           "(default: the paper's gains)")
