@@ -62,8 +62,8 @@ N_NU = V_DIM + M_R  #: admissible velocities nu = [v, w, q1_dot, q2_dot, q3_dot]
 class ModelTerms:
     """Every model quantity at one state (q, q_dot), as eq. 4 and eq. 10 name them.
 
-    Computed at once (`M_C_bar` = [M_bar, C_bar] and `G_bar`): the model reduced to the admissible velocities nu = [V, q_r_dot] by
-    S_f = blockdiag(S, I3) (q_dot = S_f nu), which is what the control laws use,
+    Computed at once (`M_C_bar` = [M_bar, C_bar] and `G_bar`): the model reduced to the admissible
+    velocities nu = [V, q_r_dot] by S_f = blockdiag(S, I3) (q_dot = S_f nu), which is what the laws use,
 
         `M_bar` = S_f^T M S_f (5x5),  `C_bar` = S_f^T (M S_f_dot + C S_f) (5x5),  `G_bar` = S_f^T G (5,),
 
@@ -244,8 +244,8 @@ class Model:
         Q.setflags(write=False)
         self.Q: Array = Q  #: nu_8 = Q nu (8x5), constant
         self._QT = np.ascontiguousarray(Q.T)
-        self._iq_base_slice = slice(self._iq_base, self._iq_base + 4)
-        self._iq_arm_slice = slice(self._iq_arm[0], self._iq_arm[0] + M_R)
+        self._Q_blk = np.zeros((2 * m.nv, 2 * N_NU))  # blockdiag(Q, Q)
+        self._Q_blk[:m.nv, :N_NU] = self._Q_blk[m.nv:, N_NU:] = Q
         if self._iq_arm != list(range(self._iq_arm[0], self._iq_arm[0] + M_R)):
             raise ValueError(f"arm joints not contiguous in Pinocchio's q: {self._iq_arm}")
         self._iv_arm_slice = slice(self._iv_arm[0], self._iv_arm[0] + M_R)
@@ -314,25 +314,26 @@ class Model:
         i_R, i_L = self._iv_wheels
         nu8[i_R], nu8[i_L] = (v + p.L * w) / p.r, (v - p.L * w) / p.r
         nu8[self._iv_arm_slice] = (q1d, q2d, q3d)
-        return self._terms(q, phi, phi_dot, nu8)
+        return self._terms(q, phi_dot, nu8)
 
     def terms_nu(self, q: Array, nu: Array) -> ModelTerms:
         """The same terms on the constraint manifold, q_dot = S_f(q) nu, from the admissible velocities
         `nu` = [v, w, q1_dot, q2_dot, q3_dot] [m/s, rad/s] (5,): Pinocchio's velocity is then Q nu."""
-        return self._terms(q, float(q[2]), float(nu[1]), self.Q.dot(nu))
+        return self._terms(q, float(nu[1]), self.Q.dot(nu))
 
-    def _terms(self, q: Array, phi: float, phi_dot: float, nu8: Array) -> ModelTerms:
+    def _terms(self, q: Array, phi_dot: float, nu8: Array) -> ModelTerms:
         """Pinocchio's M_8, C_8 (at nu8), G_8 at the paper's q, and the reduced model Q^T (.) Q."""
-        m, data, QT = self.pin_model, self.pin_data, self._QT
-        q8 = self._q8_buf
-        q8[self._iq_base_slice] = (float(q[0]), float(q[1]), math.cos(phi), math.sin(phi))  # planar: x, y, cos, sin
-        q8[self._iq_arm_slice] = q[P_V:]
+        m, data = self.pin_model, self.pin_data
+        x, y, phi, q1, q2, q3 = np.asarray(q, dtype=float).tolist()
+        q8, i, j = self._q8_buf, self._iq_base, self._iq_arm[0]
+        q8[i], q8[i + 1], q8[i + 2], q8[i + 3] = x, y, math.cos(phi), math.sin(phi)  # planar joint: x, y, cos, sin
+        q8[j], q8[j + 1], q8[j + 2] = q1, q2, q3
         M8 = pin.crba(m, data, q8)  # Pinocchio >= 3 fills both triangles; returns a fresh array
         C8 = pin.computeCoriolisMatrix(m, data, q8, nu8)
         G8 = pin.computeGeneralizedGravity(m, data, q8)
-        # [M_bar, C_bar] = Q^T [M_8 Q, C_8 Q]; ndarray.dot rather than @: half the call overhead at these sizes.
-        M_C_bar = QT.dot(np.concatenate((M8.dot(self.Q), C8.dot(self.Q)), axis=1))
-        return ModelTerms(M_C_bar=M_C_bar, G_bar=QT.dot(G8), phi=phi, phi_dot=phi_dot, M_8=M8, C_8=C8, G_8=G8,
+        # [M_bar, C_bar] = Q^T [M_8, C_8] blockdiag(Q, Q); ndarray.dot rather than @: half the call overhead here.
+        M_C_bar = self._QT.dot(np.concatenate((M8, C8), axis=1)).dot(self._Q_blk)
+        return ModelTerms(M_C_bar=M_C_bar, G_bar=self._QT.dot(G8), phi=phi, phi_dot=phi_dot, M_8=M8, C_8=C8, G_8=G8,
                           model=self)
 
     def inverse_dynamics(self, q: Array, q_dot: Array, q_ddot: Array) -> Array:
