@@ -4,7 +4,8 @@ The run follows the circle trajectory (periodic: 60 s lap, its arm motion repeat
 ``MM_SOAK_S`` seconds of sim time: 20 s by default, the CI soak (about a minute of wall time here:
 the graph runs at ~0.3-0.5x real time on 2 cores). The issue's full hour is run by hand with
 ``MM_SOAK_S=3600 ./mm.sh test tests/test_faults_soak.py`` (some hours of wall time, a bag of a few
-GB in the pytest temporary directory).
+GB in the pytest temporary directory). ``MM_SOAK_COMPOSE=1`` soaks the single-process graph
+(``mm run --compose``) instead: one ``container`` process holds every node.
 
 Every ``SAMPLE_S`` seconds of wall time a thread reads VmRSS from /proc of every node process of the
 run and of this process (the `mm run` supervisor lives here). After a warm-up (the first third of
@@ -26,6 +27,7 @@ import yaml
 from mm_bringup.run import RunOptions, execute, prepare
 
 SOAK_S = float(os.environ.get("MM_SOAK_S", "20"))
+COMPOSE = os.environ.get("MM_SOAK_COMPOSE", "0") == "1"
 SAMPLE_S = 2.0
 #: The stated bound: RSS growth after warm-up, per process [kB]. Over the CI soak's ~13 s of sim after
 #: the warm-up it catches a leak of about 300 bytes per tick (500 Hz); over the hour, one of 1 byte per tick.
@@ -59,6 +61,8 @@ def node_pids(out: Path) -> dict[str, int]:
             names = [a.split(":=", 1)[1] for a in argv if a.startswith("__node:=")]
             if names:
                 found[names[0]] = int(entry.name)
+            elif "--nodes" in argv:
+                found["container"] = int(entry.name)
     return found
 
 
@@ -70,13 +74,15 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
     out = tmp_path / "soak"
     samples: dict[str, list[int]] = defaultdict(list)
     done = threading.Event()
+    processes = ({"container"} if COMPOSE else
+                 {"bridge", "trajectory_generator", "platform_controller", "arm_controller", "recorder"})
 
     def sample() -> None:
         pids: dict[str, int] = {}
         while not done.wait(SAMPLE_S):
-            if len(pids) < 5:
-                pids = node_pids(out)  # the decentralized graph: 5 node processes
-            if len(pids) < 5:
+            if len(pids) < len(processes):
+                pids = node_pids(out)  # the decentralized graph's node processes
+            if len(pids) < len(processes):
                 continue
             for name, pid in [*pids.items(), ("supervisor", os.getpid())]:
                 kb = rss_kb(pid)
@@ -87,14 +93,14 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
     sampler.start()
     try:
         result = execute(prepare(RunOptions(trajectory=str(trajectory), duration_s=SOAK_S, out=out, progress=False,
-                                            domain_id=random.SystemRandom().randint(120, 232), analyse=False)))
+                                            domain_id=random.SystemRandom().randint(120, 232), analyse=False,
+                                            compose=COMPOSE)))
     finally:
         done.set()
         sampler.join()
     assert set(result.exit_codes.values()) == {0}, result.failures
     assert not any(" died " in f for f in result.failures), result.failures
-    assert set(samples) == {"bridge", "trajectory_generator", "platform_controller", "arm_controller", "recorder",
-                            "supervisor"}
+    assert set(samples) == processes | {"supervisor"}
     report = {}
     for name, series in samples.items():
         assert len(series) >= 6, (name, series)  # enough samples after the warm-up to mean something
