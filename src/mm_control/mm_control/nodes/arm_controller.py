@@ -73,7 +73,7 @@ class ArmControllerNode(SyncedNode):
             return
         self.effort_pub.publish(effort_msg)
         z, r = out.z, out.errors.r
-        self.finish_tick(stamp_ns, {
+        self.finish_tick(stamp_ns, lambda: {
             "t": conv.ns_to_s(stamp_ns),
             "V1": V1(out.terms, z), "V2": V2(out.terms, r), "V3": V3(out.terms, z, r),
             "D_r": float(r @ self.arm_gains.K_dr @ r),

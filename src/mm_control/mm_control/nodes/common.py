@@ -61,7 +61,8 @@ class MmNode(Node):
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.rejected: Counter[str] = Counter()
         self.counters: Counter[str] = Counter()
-        self.monitors: dict[str, object] = {}  # the last tick's monitor values (Lyapunov, errors), in /diagnostics
+        # The last tick's monitor values (Lyapunov, errors) for /diagnostics, computed only when reported.
+        self.monitors: Callable[[], dict[str, object]] = dict
         self.diagnostics_period = self.declare_int(
             "diagnostics_period", 50, "ticks between two /diagnostics messages [ticks], >= 1", lower=1, upper=1_000_000)
         self.diagnostics_pub = self.create_publisher(
@@ -125,11 +126,14 @@ class MmNode(Node):
         values: dict[str, object] = {"rejected": sum(self.rejected.values())}
         values.update({f"rejected.{t}": n for t, n in sorted(self.rejected.items())})
         values.update(sorted(self.counters.items()))
-        values.update(self.monitors)
+        values.update(self.monitors())
         return values
 
-    def finish_tick(self, stamp_ns: int, monitors: dict[str, object]) -> None:
-        """Count a completed tick, keep its `monitors` for /diagnostics, publish them every diagnostics_period ticks."""
+    def finish_tick(self, stamp_ns: int, monitors: Callable[[], dict[str, object]]) -> None:
+        """Count a completed tick, keep its `monitors` for /diagnostics, publish them every diagnostics_period ticks.
+
+        `monitors` computes the tick's monitor values when a report needs them (every diagnostics_period
+        ticks, or an idle report), not at every tick: the Lyapunov functions cost as much as a law."""
         self.counters["ticks"] += 1
         self.monitors = monitors
         if self.counters["ticks"] % self.diagnostics_period == 0:

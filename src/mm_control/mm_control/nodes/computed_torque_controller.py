@@ -78,7 +78,7 @@ class ComputedTorqueControllerNode(SyncedNode):
             return
         self.wheel_pub.publish(wheel_msg)
         self.arm_pub.publish(arm_msg)
-        self.finish_tick(stamp_ns, {"t": conv.ns_to_s(stamp_ns)} | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)})
+        self.finish_tick(stamp_ns, lambda: {"t": conv.ns_to_s(stamp_ns)} | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)})
 
 
 def main(args: list[str] | None = None) -> int:

@@ -102,7 +102,7 @@ class PlatformControllerNode(SyncedNode):
         self.velocity_pub.publish(velocity_msg)
         self.effort_pub.publish(effort_msg)
         z, r = out.torque.z, out.arm_errors.r
-        self.finish_tick(stamp_ns, {
+        self.finish_tick(stamp_ns, lambda: {
             "t": conv.ns_to_s(stamp_ns),
             "V1": V1(out.terms, z), "V2": V2(out.terms, r), "V3": V3(out.terms, z, r),
             "W": W(out.command.errors, self.kinematic.k1),
