@@ -262,18 +262,19 @@ def bench_analysis(bag: Path, out: Path) -> AnalysisTiming:
     with the run's gains (run.json beside the bag), metrics and report; then
     :func:`~mm_bringup.figures.write_figures` on the loaded run. Outputs go under `out`.
     """
-    from mm_bringup import analysis
     from mm_bringup.bag import bag_info
-    from mm_bringup.figures import write_figures
     from mm_bringup.run import analyse_bag
-    from mm_control.gains import load_gains
 
     info = bag_info(bag)
     messages = sum(info.counts.values())
     size = sum(p.stat().st_size for p in Path(bag).iterdir() if p.is_file())
     wall, cpu = time.perf_counter(), time.process_time()
-    analyse_bag(bag, out)
+    analyse_bag(bag, out)  # imports matplotlib (and Pinocchio, if not yet loaded) inside the timing, as `mm analyze`
     total_s, total_cpu_s = time.perf_counter() - wall, time.process_time() - cpu
+
+    from mm_bringup import analysis
+    from mm_bringup.figures import write_figures
+    from mm_control.gains import load_gains
 
     try:
         run_info = json.loads((Path(bag).parent / "run.json").read_text(encoding="utf-8"))
