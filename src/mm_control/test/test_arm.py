@@ -71,3 +71,23 @@ def test_arm_torque_at_rest_on_the_reference_is_gravity_compensation() -> None:
                      K_dr=GAINS.arm.K_dr)
     np.testing.assert_allclose(tau, terms.G2, atol=1e-14)
     assert abs(terms.G2[1]) > 0.1  # the shoulder does carry weight
+
+
+def test_arm_torque_is_eq32_term_by_term() -> None:
+    """The regrouped evaluation (rows of the reduced model along the reference motion) is the paper's eq. 32."""
+    model = Model(PAPER.with_overrides(d=0.05))
+    traj = load_trajectory("circle")
+    K, K_dr = GAINS.arm.K, GAINS.arm.K_dr
+    for t in (1.0, 17.0, 40.0):
+        ref = traj.reference(t)
+        q = np.concatenate([ref.platform.q_v_r, ref.arm.q_r_des]) + RNG.normal(0.0, 0.1, 6)
+        nu = np.concatenate([ref.platform.V_ref, ref.arm.q_r_des_dot]) + RNG.normal(0.0, 0.3, 5)
+        V_des, V_des_dot = RNG.normal(0.0, 0.2, 2), RNG.normal(0.0, 0.5, 2)
+        m = model.terms(q, model.q_dot(q, nu))
+        errs = arm_errors(q[3:], nu[2:], ref.arm, K)
+        e, r = errs.e, errs.r
+        f2_bar = m.C22 @ ref.arm.q_r_des_dot + m.M22 @ ref.arm.q_r_des_ddot + m.G2  # eq. 31
+        eq32 = (m.M22 @ K @ r + (m.C22 - m.M22 @ K) @ K @ e + f2_bar + m.M21 @ m.S @ V_des_dot
+                + m.M21 @ m.S_dot @ V_des + m.C21 @ m.S @ V_des + K_dr @ r)
+        tau = arm_torque(m, V_des=V_des, V_des_dot=V_des_dot, errors=errs, arm_ref=ref.arm, K=K, K_dr=K_dr)
+        np.testing.assert_allclose(tau, eq32, atol=1e-12 * (1.0 + np.abs(eq32).max()))

@@ -167,3 +167,30 @@ def test_platform_controller_matches_the_law_composition() -> None:
     np.testing.assert_allclose(out.torque.z, nu[:2] - out.command.V_des)
     # tau_v = (S^T B_v)^-1 tau_v_bar
     np.testing.assert_allclose(out.terms.S.T @ out.terms.B_v @ out.tau_v, out.torque.tau_v_bar, atol=1e-12)
+
+
+def test_platform_torque_is_eq25_term_by_term() -> None:
+    """The regrouped evaluation (rows of the reduced model along the reference motion) is the paper's eq. 25."""
+    from mm_control.platform import platform_torque
+
+    params = PAPER.with_overrides(d=0.05)
+    model = Model(params)
+    traj = load_trajectory("circle", params=params)
+    K, K_dv = GAINS.arm.K, GAINS.platform.K_dv
+    for t in (1.0, 17.0, 40.0):
+        ref = traj.reference(t)
+        q = np.concatenate([ref.platform.q_v_r, ref.arm.q_r_des]) + RNG.normal(0.0, 0.1, 6)
+        nu = np.concatenate([ref.platform.V_ref, ref.arm.q_r_des_dot]) + RNG.normal(0.0, 0.3, 5)
+        V, V_des, V_des_dot = nu[:2], RNG.normal(0.0, 0.2, 2), RNG.normal(0.0, 0.5, 2)
+        m = model.terms(q, model.q_dot(q, nu))
+        errs = arm_errors(q[3:], nu[2:], ref.arm, K)
+        e, r = errs.e, errs.r
+        z = V - V_des  # eq. 20
+        f1_bar = m.S.T @ (m.M12 @ ref.arm.q_r_des_ddot + m.C12 @ ref.arm.q_r_des_dot + m.G1)  # eq. 24
+        eq25 = (m.S.T @ (m.C12 @ K @ e + m.M12 @ K @ (r - K @ e)) + m.M11_bar @ V_des_dot + m.C11_bar @ V_des
+                + f1_bar - K_dv @ z)
+        out = platform_torque(m, V=V, V_des=V_des, V_des_dot=V_des_dot, arm_errors=errs, arm_ref=ref.arm, K=K,
+                              K_dv=K_dv, params=params)
+        np.testing.assert_allclose(out.tau_v_bar, eq25, atol=1e-12 * (1.0 + np.abs(eq25).max()))
+        np.testing.assert_allclose(out.z, z)
+        np.testing.assert_allclose(m.S.T @ m.B_v @ out.tau_v, out.tau_v_bar, atol=1e-12)
