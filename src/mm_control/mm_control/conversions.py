@@ -183,77 +183,144 @@ def desired_velocity_from_msg(msg: MultiDOFJointTrajectory) -> tuple[Array, Arra
 
 
 # ----------------------------------------------------------------------------------- outputs
+#
+# Each output has a constructor of its message with the fixed parts (frame, joint names, one point) and
+# a ``fill_*`` that writes one tick's values into it: a node fills and publishes the same message at
+# every tick (publish copies it), which costs a fraction of building the nested message anew.
+# ``*_to_msg`` builds and fills a fresh one.
 
 
-def _header_stamp(msg: object, stamp_ns: int, frame_id: str = "") -> None:
-    msg.header.stamp = ns_to_stamp(stamp_ns)  # type: ignore[attr-defined]
-    msg.header.frame_id = frame_id  # type: ignore[attr-defined]
+def _set_stamp(msg: object, stamp_ns: int) -> None:
+    stamp = msg.header.stamp  # type: ignore[attr-defined]
+    stamp.sec, stamp.nanosec = int(stamp_ns // 1_000_000_000), int(stamp_ns % 1_000_000_000)
 
 
-def _twist(linear_x: float, angular_z: float) -> Twist:
-    t = Twist()
-    t.linear.x = float(linear_x)
-    t.angular.z = float(angular_z)
-    return t
+def _multidof_msg(frame_id: str) -> MultiDOFJointTrajectory:
+    """A MultiDOFJointTrajectory of PLATFORM_JOINT in `frame_id` with one point (one transform, velocity,
+    acceleration), all zero but the identity rotation."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.frame_id = frame_id
+    msg.joint_names = [PLATFORM_JOINT]
+    tr = Transform()
+    tr.rotation.w = 1.0
+    msg.points = [MultiDOFJointTrajectoryPoint(transforms=[tr], velocities=[Twist()], accelerations=[Twist()],
+                                               time_from_start=Duration())]
+    return msg
+
+
+def platform_reference_msg(*, frame_id: str) -> MultiDOFJointTrajectory:
+    """The /mm/reference/platform message of :func:`fill_platform_reference`."""
+    return _multidof_msg(frame_id)
+
+
+def fill_platform_reference(msg: MultiDOFJointTrajectory, ref: PlatformReference,
+                            stamp_ns: int) -> MultiDOFJointTrajectory:
+    """/mm/reference/platform: transforms[0] = (x_r, y_r, 0, yaw phi_r) [m, rad]; velocities[0] = (v_r, w_r)
+    [m/s, rad/s]; accelerations[0] = (v_r_dot, w_r_dot) [m/s^2, rad/s^2]."""
+    _set_stamp(msg, stamp_ns)
+    point = msg.points[0]
+    tr = point.transforms[0]
+    tr.translation.x, tr.translation.y = float(ref.x_r), float(ref.y_r)
+    half = 0.5 * float(ref.phi_r)
+    tr.rotation.z, tr.rotation.w = math.sin(half), math.cos(half)
+    velocity, acceleration = point.velocities[0], point.accelerations[0]
+    velocity.linear.x, velocity.angular.z = float(ref.v_r), float(ref.w_r)
+    acceleration.linear.x, acceleration.angular.z = float(ref.v_r_dot), float(ref.w_r_dot)
+    return msg
 
 
 def platform_reference_to_msg(ref: PlatformReference, stamp_ns: int, *, frame_id: str) -> MultiDOFJointTrajectory:
-    """/mm/reference/platform: transforms[0] = (x_r, y_r, 0, yaw phi_r) in `frame_id`; velocities, accelerations."""
-    msg = MultiDOFJointTrajectory()
-    _header_stamp(msg, stamp_ns, frame_id)
-    msg.joint_names = [PLATFORM_JOINT]
-    tr = Transform()
-    tr.translation.x, tr.translation.y = float(ref.x_r), float(ref.y_r)
-    tr.rotation = quaternion_from_yaw(ref.phi_r)
-    msg.points = [MultiDOFJointTrajectoryPoint(transforms=[tr], velocities=[_twist(ref.v_r, ref.w_r)],
-                                               accelerations=[_twist(ref.v_r_dot, ref.w_r_dot)],
-                                               time_from_start=Duration())]
+    """A new /mm/reference/platform message (:func:`fill_platform_reference`) in `frame_id`."""
+    return fill_platform_reference(platform_reference_msg(frame_id=frame_id), ref, stamp_ns)
+
+
+def arm_reference_msg(*, arm_joints: Sequence[str]) -> JointTrajectory:
+    """The /mm/reference/arm message of :func:`fill_arm_reference`."""
+    msg = JointTrajectory()
+    msg.joint_names = list(arm_joints)
+    msg.points = [JointTrajectoryPoint(time_from_start=Duration())]
+    return msg
+
+
+def fill_arm_reference(msg: JointTrajectory, ref: ArmReference, stamp_ns: int) -> JointTrajectory:
+    """/mm/reference/arm: one point with q_r_des [rad], q_r_des_dot [rad/s], q_r_des_ddot [rad/s^2]."""
+    _set_stamp(msg, stamp_ns)
+    point = msg.points[0]
+    point.positions = [float(v) for v in ref.q_r_des]
+    point.velocities = [float(v) for v in ref.q_r_des_dot]
+    point.accelerations = [float(v) for v in ref.q_r_des_ddot]
     return msg
 
 
 def arm_reference_to_msg(ref: ArmReference, stamp_ns: int, *, arm_joints: Sequence[str]) -> JointTrajectory:
-    """/mm/reference/arm: one point with q_r_des, q_r_des_dot, q_r_des_ddot."""
-    msg = JointTrajectory()
-    _header_stamp(msg, stamp_ns)
-    msg.joint_names = list(arm_joints)
-    msg.points = [JointTrajectoryPoint(positions=[float(v) for v in ref.q_r_des],
-                                       velocities=[float(v) for v in ref.q_r_des_dot],
-                                       accelerations=[float(v) for v in ref.q_r_des_ddot],
-                                       time_from_start=Duration())]
+    """A new /mm/reference/arm message (:func:`fill_arm_reference`)."""
+    return fill_arm_reference(arm_reference_msg(arm_joints=arm_joints), ref, stamp_ns)
+
+
+def end_effector_msg(*, frame_id: str) -> PointStamped:
+    """The /mm/reference/end_effector message of :func:`fill_end_effector`."""
+    msg = PointStamped()
+    msg.header.frame_id = frame_id
     return msg
 
 
-def end_effector_to_msg(ref: Reference, stamp_ns: int, *, frame_id: str) -> PointStamped:
-    """/mm/reference/end_effector: p_des in `frame_id` [m]."""
-    msg = PointStamped()
-    _header_stamp(msg, stamp_ns, frame_id)
+def fill_end_effector(msg: PointStamped, ref: Reference, stamp_ns: int) -> PointStamped:
+    """/mm/reference/end_effector: p_des [m]."""
+    _set_stamp(msg, stamp_ns)
     msg.point.x, msg.point.y, msg.point.z = (float(v) for v in ref.p_des)
     return msg
 
 
+def end_effector_to_msg(ref: Reference, stamp_ns: int, *, frame_id: str) -> PointStamped:
+    """A new /mm/reference/end_effector message (:func:`fill_end_effector`) in `frame_id`."""
+    return fill_end_effector(end_effector_msg(frame_id=frame_id), ref, stamp_ns)
+
+
+def desired_velocity_msg(*, frame_id: str) -> MultiDOFJointTrajectory:
+    """The /mm/platform/desired_velocity message of :func:`fill_desired_velocity` (identity transform)."""
+    return _multidof_msg(frame_id)
+
+
+def fill_desired_velocity(msg: MultiDOFJointTrajectory, V_des: Array, V_des_dot: Array,
+                          stamp_ns: int) -> MultiDOFJointTrajectory:
+    """/mm/platform/desired_velocity: velocities[0] = V_des [m/s, rad/s], accelerations[0] = V_des_dot
+    [m/s^2, rad/s^2]."""
+    _set_stamp(msg, stamp_ns)
+    point = msg.points[0]
+    velocity, acceleration = point.velocities[0], point.accelerations[0]
+    velocity.linear.x, velocity.angular.z = float(V_des[0]), float(V_des[1])
+    acceleration.linear.x, acceleration.angular.z = float(V_des_dot[0]), float(V_des_dot[1])
+    return msg
+
+
 def desired_velocity_to_msg(V_des: Array, V_des_dot: Array, stamp_ns: int, *, frame_id: str) -> MultiDOFJointTrajectory:
-    """/mm/platform/desired_velocity: identity transform, velocities[0] = V_des, accelerations[0] = V_des_dot."""
-    msg = MultiDOFJointTrajectory()
-    _header_stamp(msg, stamp_ns, frame_id)
-    msg.joint_names = [PLATFORM_JOINT]
-    tr = Transform()
-    tr.rotation.w = 1.0
-    msg.points = [MultiDOFJointTrajectoryPoint(transforms=[tr], velocities=[_twist(V_des[0], V_des[1])],
-                                               accelerations=[_twist(V_des_dot[0], V_des_dot[1])],
-                                               time_from_start=Duration())]
+    """A new /mm/platform/desired_velocity message (:func:`fill_desired_velocity`) in `frame_id`."""
+    return fill_desired_velocity(desired_velocity_msg(frame_id=frame_id), V_des, V_des_dot, stamp_ns)
+
+
+def effort_msg(names: Sequence[str]) -> JointState:
+    """The effort command message of :func:`fill_effort` for joints `names`."""
+    msg = JointState()
+    msg.name = list(names)
+    return msg
+
+
+def fill_effort(msg: JointState, effort: Array, stamp_ns: int) -> JointState:
+    """A JointState carrying only `effort` [N m] for its names; raises MessageError if any value is non-finite
+    or the count differs from the names."""
+    values = [float(v) for v in effort]
+    if not all(map(math.isfinite, values)):
+        raise MessageError(f"computed effort has a non-finite value: {values}")
+    if len(values) != len(msg.name):
+        raise MessageError(f"{len(values)} efforts for {len(msg.name)} joints")
+    _set_stamp(msg, stamp_ns)
+    msg.effort = values
     return msg
 
 
 def effort_to_msg(names: Sequence[str], effort: Array, stamp_ns: int) -> JointState:
-    """A JointState carrying only `effort` [N m] for `names`; raises MessageError if any value is non-finite."""
-    values = _finite(effort, "computed effort")
-    if len(values) != len(names):
-        raise MessageError(f"{len(values)} efforts for {len(names)} joints")
-    msg = JointState()
-    _header_stamp(msg, stamp_ns)
-    msg.name = list(names)
-    msg.effort = [float(v) for v in values]
-    return msg
+    """A new effort command message (:func:`fill_effort`)."""
+    return fill_effort(effort_msg(names), effort, stamp_ns)
 
 
 def diagnostics_to_msg(*, name: str, level: bytes, message: str, values: Mapping[str, object],

@@ -54,6 +54,7 @@ class ArmControllerNode(SyncedNode):
                              topics.PLATFORM_DESIRED_VELOCITY, conv.desired_velocity_from_msg)
         self.effort_pub = self.create_publisher(
             JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
+        self.effort_msg = conv.effort_msg(self.arm_joints)  # filled at every tick
         self.get_logger().info(f"ready: K={np.diag(self.arm_gains.K).tolist()}, "
                                f"K_dr={np.diag(self.arm_gains.K_dr).tolist()}, armature={armature}")
 
@@ -65,7 +66,7 @@ class ArmControllerNode(SyncedNode):
         try:
             out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), arm_ref, V_des,
                                           V_des_dot)
-            effort_msg = conv.effort_to_msg(self.arm_joints, out.tau_r, stamp_ns)
+            effort_msg = conv.fill_effort(self.effort_msg, out.tau_r, stamp_ns)
         except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
             self.counters["failed_ticks"] += 1
             self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",

@@ -58,6 +58,7 @@ class ComputedTorqueControllerNode(SyncedNode):
             JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
         self.arm_pub = self.create_publisher(
             JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
+        self.wheel_msg, self.arm_msg = conv.effort_msg(self.wheel_joints), conv.effort_msg(self.arm_joints)
         zeta = ", ".join(f"{z:.3g}" for z in self.gains.damping_ratios)
         self.get_logger().info(f"ready: damping ratios Kd / (2 sqrt(Kp)) = [{zeta}], armature={armature}")
 
@@ -69,8 +70,8 @@ class ComputedTorqueControllerNode(SyncedNode):
         try:
             out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), platform_ref,
                                           arm_ref)
-            wheel_msg = conv.effort_to_msg(self.wheel_joints, out.tau_v, stamp_ns)
-            arm_msg = conv.effort_to_msg(self.arm_joints, out.tau_r, stamp_ns)
+            wheel_msg = conv.fill_effort(self.wheel_msg, out.tau_v, stamp_ns)
+            arm_msg = conv.fill_effort(self.arm_msg, out.tau_r, stamp_ns)
         except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
             self.counters["failed_ticks"] += 1
             self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",

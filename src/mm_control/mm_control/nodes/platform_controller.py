@@ -78,6 +78,8 @@ class PlatformControllerNode(SyncedNode):
             qos(topics.PLATFORM_DESIRED_VELOCITY))
         self.effort_pub = self.create_publisher(
             JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
+        self.velocity_msg = conv.desired_velocity_msg(frame_id=self.base_frame)  # filled at every tick
+        self.effort_msg = conv.effort_msg(self.wheel_joints)
         self.get_logger().info(f"ready: kx={self.kinematic.kx}, k1={self.kinematic.k1}, k2={self.kinematic.k2}, "
                                f"K_dv={self.platform_gains.K_dv.tolist()}, armature={armature}")
 
@@ -91,9 +93,9 @@ class PlatformControllerNode(SyncedNode):
                                           arm_ref)
             if not (np.all(np.isfinite(out.command.V_des)) and np.all(np.isfinite(out.command.V_des_dot))):
                 raise conv.MessageError(f"V_des = {out.command.V_des}, V_des_dot = {out.command.V_des_dot}")
-            velocity_msg = conv.desired_velocity_to_msg(out.command.V_des, out.command.V_des_dot, stamp_ns,
-                                                        frame_id=self.base_frame)
-            effort_msg = conv.effort_to_msg(self.wheel_joints, out.tau_v, stamp_ns)
+            velocity_msg = conv.fill_desired_velocity(self.velocity_msg, out.command.V_des, out.command.V_des_dot,
+                                                      stamp_ns)
+            effort_msg = conv.fill_effort(self.effort_msg, out.tau_v, stamp_ns)
         except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
             self.counters["failed_ticks"] += 1
             self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",

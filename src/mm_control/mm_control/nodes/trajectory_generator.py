@@ -44,6 +44,9 @@ class TrajectoryGeneratorNode(MmNode):
         self.ee_pub = self.create_publisher(
             PointStamped, self.declare_topic("end_effector_topic", topics.REFERENCE_END_EFFECTOR),
             qos(topics.REFERENCE_END_EFFECTOR))
+        self.platform_msg = conv.platform_reference_msg(frame_id=self.odom_frame)  # filled at every tick
+        self.arm_msg = conv.arm_reference_msg(arm_joints=self.arm_joints)
+        self.ee_msg = conv.end_effector_msg(frame_id=self.odom_frame)
         self.create_subscription(Clock, self.clock_topic, self.on_clock, qos(topics.CLOCK))
         self.last_clock_ns: int | None = None
         self.finished = False
@@ -84,9 +87,9 @@ class TrajectoryGeneratorNode(MmNode):
             return
         try:
             ref = self.trajectory.reference(max(0.0, min(t, self.trajectory.duration)))
-            platform_msg = conv.platform_reference_to_msg(ref.platform, stamp_ns, frame_id=self.odom_frame)
-            arm_msg = conv.arm_reference_to_msg(ref.arm, stamp_ns, arm_joints=self.arm_joints)
-            ee_msg = conv.end_effector_to_msg(ref, stamp_ns, frame_id=self.odom_frame)
+            platform_msg = conv.fill_platform_reference(self.platform_msg, ref.platform, stamp_ns)
+            arm_msg = conv.fill_arm_reference(self.arm_msg, ref.arm, stamp_ns)
+            ee_msg = conv.fill_end_effector(self.ee_msg, ref, stamp_ns)
         except (UnreachableError, ArithmeticError, np.linalg.LinAlgError) as exc:
             self.counters["failed_ticks"] += 1
             self.get_logger().error(f"no reference at t = {t:.4f} s: {exc}", throttle_duration_sec=2.0)
