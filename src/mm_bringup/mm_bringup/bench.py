@@ -101,15 +101,22 @@ def _time_ticks(step: Callable[[], None], ticks: int) -> float:
 
 
 def bench_physics(rate_hz: float, ticks: int) -> tuple[float, float]:
-    """(us per control tick, RTF) of the bare PyBullet plant at control rate `rate_hz` [Hz] (physics 2 kHz)."""
+    """(us per control tick, RTF) of the bare PyBullet plant at control rate `rate_hz` [Hz] (physics 2 kHz),
+    with constant torques: the wheels driven, the arm held against gravity."""
     from mm_sim.config import load_preset
     from mm_sim.pybullet_plant import PyBulletPlant
+
+    from mm_description.dynamics import Model
 
     hw = load_preset("paper")
     plant = PyBulletPlant(hw.robot, hw.actuators, contact=hw.contact, physics_dt=1.0 / 2000.0)
     try:
-        plant.reset(np.array([0.0, 0.0, 0.0, 0.3, 0.5, 0.5]))
-        wheels, arm, dt = np.array([0.2, 0.15]), np.array([0.1, 0.5, 0.2]), 1.0 / rate_hz
+        q0 = np.array([0.0, 0.0, 0.0, 0.3, 0.5, 0.5])
+        plant.reset(q0)
+        # The arm held against gravity (G2 at q0): it stays near q0 as in a tracking run. Arbitrary constant arm
+        # torques drive it into a joint limit, where the contact solver costs about twice as much per step.
+        arm = Model(hw.robot, armature=hw.actuators.armature).terms(q0, np.zeros(6)).G_bar[2:]
+        wheels, dt = np.array([0.2, 0.15]), 1.0 / rate_hz
         wall = _time_ticks(lambda: plant.step(wheels, arm, dt), ticks)
     finally:
         plant.close()
@@ -131,15 +138,14 @@ def bench_inprocess(rate_hz: float, ticks: int) -> tuple[float, float]:
 def bench_laws(ticks: int) -> dict[str, list[float]]:
     """Per-tick cost [us] of each law, on the inputs of `ticks` ticks of an in-process run at 500 Hz.
 
-    ``kinematic`` eq. 17 (with the Kanayama errors, eq. 15-16); ``model`` M, C, G and the reduced
-    blocks (Pinocchio); ``platform`` eq. 20-25 given the model terms; ``arm`` eq. 22, 28-32 given the
+    ``kinematic`` eq. 17 (with the Kanayama errors, eq. 15-16); ``model`` the reduced model M_bar, C_bar,
+    G_bar at the measured state (Pinocchio, :meth:`Model.terms_nu`, as the controllers call it); ``platform`` eq. 20-25 given the model terms; ``arm`` eq. 22, 28-32 given the
     terms; ``decentralized+model`` one tick of both controllers sharing one model evaluation;
     ``computed_torque`` the baseline (model included); ``reference`` the trajectory bloc (IK).
     """
     from mm_bringup.inprocess import InProcessLoop
     from mm_control.arm import arm_errors, arm_torque
     from mm_control.platform import kinematic_control, platform_torque
-    from mm_description import kinematics as kin
 
     loop = InProcessLoop(control_rate_hz=500.0)
     g, params = loop.gains, loop.platform.model.params
@@ -156,8 +162,7 @@ def bench_laws(ticks: int) -> dict[str, list[float]]:
             t0 = clock()
             command = kinematic_control(q[:3], V, x.platform_ref, g.kinematic, d=params.d)
             t1 = clock()
-            q_dot = np.concatenate([kin.S(float(q[2]), params.d) @ V, nu[2:]])
-            terms = model.terms(q, q_dot)
+            terms = model.terms_nu(q, nu)
             t2 = clock()
             errs = arm_errors(q[3:], nu[2:], x.arm_ref, g.arm.K)
             platform_torque(terms, V=V, V_des=command.V_des, V_des_dot=command.V_des_dot, arm_errors=errs,
@@ -337,7 +342,7 @@ def bench(options: BenchOptions) -> list[Row]:
     inproc: dict[float, float] = {}
     for rate in options.rates:
         us, rtf = bench_physics(rate, round(sim_s * rate))
-        add("physics", rate, rtf, "RTF", f"{us:.1f} us/tick (PyBullet, 2 kHz physics, constant torques)")
+        add("physics", rate, rtf, "RTF", f"{us:.1f} us/tick (PyBullet, 2 kHz physics, constant torques, arm held)")
     for rate in options.rates:
         us, rtf = bench_inprocess(rate, round(sim_s * rate))
         inproc[rate] = us
