@@ -135,3 +135,12 @@ def test_a_valid_gains_file_reaches_the_controllers_parameters(tmp_path: Path) -
     assert run.node_parameters["platform_controller"]["kx"] == 2.5
     assert run.node_parameters["arm_controller"]["K_dr"] == [0.5, 0.1, 0.1]
     assert run.info["gains"] == str(path)
+
+
+@pytest.mark.parametrize("duration", [60.0, 0.0, -1.0], ids=["past_the_trajectory", "zero", "negative"])
+def test_a_duration_outside_the_trajectory_exits_2_naming_the_range(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], duration: float
+) -> None:
+    out = tmp_path / "never"
+    _expect_exit_2(RunOptions(duration_s=duration, out=out, progress=False), out,
+                   ["--duration", f"{duration:g}", "(0, 40] s", "'paper'"], capsys)

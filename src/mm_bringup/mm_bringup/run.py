@@ -123,8 +123,11 @@ def prepare(options: RunOptions) -> PreparedRun:
     for node in ("platform_controller", "arm_controller", "computed_torque_controller"):
         params[node].update(node_parameters(node, path=options.gains))
     duration = float(options.duration_s if options.duration_s is not None else trajectory.duration)
-    if not (math.isfinite(duration) and duration > 0):
-        raise ConfigError("--duration", options.duration_s, "> 0 s")
+    if not (math.isfinite(duration) and 0 < duration <= trajectory.duration + 1e-9):
+        # Past its end the trajectory generator publishes nothing: every later tick would wait out the
+        # bridge's lockstep timeout.
+        raise ConfigError("--duration", options.duration_s,
+                          f"(0, {trajectory.duration:g}] s, the length of trajectory {options.trajectory!r}")
     rate = float(options.control_rate_hz or 500.0)
     q0, _nu0 = trajectory.initial_state()
     params["trajectory_generator"].update({"trajectory": str(options.trajectory)})
