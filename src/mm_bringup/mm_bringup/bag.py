@@ -24,6 +24,7 @@ This module imports no ROS package: message definitions and type hashes are read
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -36,7 +37,7 @@ from enum import Enum
 from functools import lru_cache
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Literal, NamedTuple
+from typing import IO, Any, Literal, NamedTuple
 
 from numpy.typing import NDArray
 
@@ -848,6 +849,25 @@ def bag_info(bag_dir: str | os.PathLike[str]) -> BagInfo:
     )
 
 
+@contextlib.contextmanager
+def _finalized(file_path: Path) -> Iterator[tuple[IO[bytes], Any, Any]]:
+    """(stream, reader, summary) of a finalized MCAP file, open for the ``with`` block. Raises BagError if it cannot be
+    opened, BagDamagedError if it has no valid summary (use :func:`recover`)."""
+    try:
+        stream = open(file_path, "rb")  # noqa: SIM115 - closed by the with below
+    except OSError as exc:
+        raise BagError(f"cannot open {file_path}: {exc}") from exc
+    with stream:
+        reader = make_reader(stream)
+        try:
+            summary = reader.get_summary()
+        except (McapError, struct.error, ValueError) as exc:
+            raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run recover() on the bag") from exc
+        if summary is None:
+            raise BagDamagedError(f"{file_path} has no summary; run recover() on the bag")
+        yield stream, reader, summary
+
+
 def read_messages(
     bag_dir: str | os.PathLike[str], *, topics: Iterable[str] | None = None
 ) -> Iterator[BagMessage]:
@@ -859,18 +879,7 @@ def read_messages(
     info = bag_info(bag_dir)
     wanted = None if topics is None else list(topics)
     for file_path in info.files:
-        try:
-            stream = open(file_path, "rb")  # noqa: SIM115
-        except OSError as exc:
-            raise BagError(f"cannot open {file_path}: {exc}") from exc
-        with stream:
-            reader = make_reader(stream)
-            try:
-                summary = reader.get_summary()
-            except (McapError, struct.error, ValueError) as exc:
-                raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run recover() on the bag") from exc
-            if summary is None:
-                raise BagDamagedError(f"{file_path} has no summary; run recover() on the bag")
+        with _finalized(file_path) as (_stream, reader, _summary):
             try:
                 for schema, channel, message in reader.iter_messages(topics=wanted, log_time_order=True):
                     yield BagMessage(
@@ -967,18 +976,7 @@ def read_topics(
     accumulators: dict[str, _TopicAccumulator] = {}
     types: dict[str, str] = {}
     for file_path in info.files:
-        try:
-            stream = open(file_path, "rb")  # noqa: SIM115
-        except OSError as exc:
-            raise BagError(f"cannot open {file_path}: {exc}") from exc
-        with stream:
-            reader = make_reader(stream)
-            try:
-                summary = reader.get_summary()
-            except (McapError, struct.error, ValueError) as exc:
-                raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run recover() on the bag") from exc
-            if summary is None:
-                raise BagDamagedError(f"{file_path} has no summary; run recover() on the bag")
+        with _finalized(file_path) as (stream, reader, summary):
             wanted: dict[int, _TopicAccumulator] = {}
             for channel in summary.channels.values():
                 if wanted_names is not None and channel.topic not in wanted_names:
