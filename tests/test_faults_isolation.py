@@ -28,6 +28,7 @@ from pathlib import Path
 
 import pytest
 
+from mm_bringup.processes import run_processes
 from mm_bringup.run import RunOptions, RunResult, execute, prepare
 
 NODES = {"bridge", "trajectory_generator", "platform_controller", "arm_controller", "recorder"}
@@ -67,22 +68,6 @@ def socket_inodes(pid: int) -> set[int]:
     return inodes
 
 
-def node_pids(out: Path) -> dict[str, int]:
-    found = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            argv = (entry / "cmdline").read_bytes().decode(errors="ignore").split("\0")
-        except OSError:
-            continue
-        if str(out / "params.yaml") in argv:
-            names = [a.split(":=", 1)[1] for a in argv if a.startswith("__node:=")]
-            if names:
-                found[names[0]] = int(entry.name)
-    return found
-
-
 def _loopback_or_any(ip: str) -> bool:
     addr = ipaddress.ip_address(ip)
     return addr.is_loopback or addr.is_unspecified or (
@@ -109,7 +94,7 @@ def _run_with_probe(tmp: Path, domain: int, probe) -> RunResult:  # noqa: ANN001
 
     def watch() -> None:
         while not done.wait(0.5):
-            pids = node_pids(out)
+            pids = run_processes(out / "params.yaml")
             if set(pids) >= NODES and (out / "bag" / "bag_0.mcap").exists() and probe(pids):
                 return
 

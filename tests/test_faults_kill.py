@@ -22,6 +22,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from mm_bringup.graph import Controller
+from mm_bringup.processes import run_processes
 from mm_bringup.run import RunOptions, main_run
 from mm_description import topics as T
 
@@ -34,20 +35,6 @@ def _domain() -> int:
     return random.SystemRandom().randint(120, 232)
 
 
-def _pid_of(name: str, out: Path) -> int | None:
-    """The pid of node `name` of the run writing into `out` (its params file is in its command line)."""
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            argv = (entry / "cmdline").read_bytes().decode(errors="ignore").split("\0")
-        except OSError:
-            continue
-        if f"__node:={name}" in argv and str(out / "params.yaml") in argv:
-            return int(entry.name)
-    return None
-
-
 def kill_when_running(name: str, out: Path, *, bag_bytes: int = 300_000) -> threading.Thread:
     """A thread that SIGKILLs node `name` once the run's bag holds `bag_bytes` (the run is ticking)."""
     def kill() -> None:
@@ -55,7 +42,7 @@ def kill_when_running(name: str, out: Path, *, bag_bytes: int = 300_000) -> thre
         mcap = out / "bag" / "bag_0.mcap"
         while time.monotonic() < deadline:
             if mcap.exists() and mcap.stat().st_size > bag_bytes:
-                pid = _pid_of(name, out)
+                pid = run_processes(out / "params.yaml").get(name)
                 if pid is not None:
                     os.kill(pid, signal.SIGKILL)
                     return

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import yaml
 
+from mm_bringup.processes import run_processes
 from mm_bringup.run import RunOptions, execute, prepare
 
 SOAK_S = float(os.environ.get("MM_SOAK_S", "20"))
@@ -47,25 +48,6 @@ def rss_kb(pid: int) -> int | None:
     return None
 
 
-def node_pids(out: Path) -> dict[str, int]:
-    """{node name: pid} of the run writing into `out` (its params file is in each command line)."""
-    found = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            argv = (entry / "cmdline").read_bytes().decode(errors="ignore").split("\0")
-        except OSError:
-            continue
-        if str(out / "params.yaml") in argv:
-            names = [a.split(":=", 1)[1] for a in argv if a.startswith("__node:=")]
-            if names:
-                found[names[0]] = int(entry.name)
-            elif "--nodes" in argv:
-                found["container"] = int(entry.name)
-    return found
-
-
 def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(tmp_path: Path) -> None:
     doc = yaml.safe_load((TRAJECTORIES / "circle.yaml").read_text(encoding="utf-8"))
     doc["duration"] = SOAK_S
@@ -81,7 +63,7 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
         pids: dict[str, int] = {}
         while not done.wait(SAMPLE_S):
             if len(pids) < len(processes):
-                pids = node_pids(out)  # the decentralized graph's node processes
+                pids = run_processes(out / "params.yaml")  # the decentralized graph's node processes
             if len(pids) < len(processes):
                 continue
             for name, pid in [*pids.items(), ("supervisor", os.getpid())]:

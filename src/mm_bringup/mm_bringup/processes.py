@@ -79,6 +79,29 @@ def ros_environment(*, domain_id: int, localhost_only: bool = True,
     return env
 
 
+def run_processes(params_file: Path) -> dict[str, int]:
+    """{name: pid} of the live processes started with ``--params-file params_file`` (Linux: read from /proc).
+
+    A process is named after its ``__node:=`` remapping, or ``container`` for one hosting several nodes
+    (``--nodes``). For watching a run from outside its ProcessGroup (tests, soak measurements)."""
+    found: dict[str, int] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().decode(errors="ignore").split("\0")
+        except OSError:
+            continue
+        if str(params_file) not in argv:
+            continue
+        names = [a.split(":=", 1)[1] for a in argv if a.startswith("__node:=")]
+        if names:
+            found[names[0]] = int(entry.name)
+        elif "--nodes" in argv:
+            found["container"] = int(entry.name)
+    return found
+
+
 def find_executable(name: str) -> str:
     """Path of console script `name`: a path as given, else beside this interpreter (the venv's
     bin/), else on PATH."""

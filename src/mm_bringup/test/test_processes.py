@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from mm_bringup.processes import NodeSpec, ProcessError, ProcessGroup, ros_environment
+from mm_bringup.processes import NodeSpec, ProcessError, ProcessGroup, ros_environment, run_processes
 
 
 def _script(tmp_path: Path, name: str, body: str) -> str:
@@ -64,3 +64,18 @@ def test_unknown_executable_is_a_clear_error(tmp_path: Path) -> None:
     group = ProcessGroup(env=dict(os.environ), log_dir=tmp_path)
     with pytest.raises(ProcessError, match="not found"):
         group.start(NodeSpec(name="x", executable="no-such-executable-mm"))
+
+
+def test_run_processes_names_each_process_of_a_run_by_its_node(tmp_path: Path) -> None:
+    sleeper = _script(tmp_path, "sleeper", "import time\ntime.sleep(30)")
+    params = tmp_path / "params.yaml"
+    group = ProcessGroup(env=dict(os.environ), log_dir=tmp_path / "logs")
+    with group:
+        group.start(NodeSpec(name="arm_controller", executable=sleeper, ros_args=("--params-file", str(params))))
+        group.start(NodeSpec(name="container", executable=sleeper, args=("--nodes", "bridge,recorder"),
+                             ros_args=("--params-file", str(params)), rename=False))
+        group.start(NodeSpec(name="elsewhere", executable=sleeper, ros_args=("--params-file", str(tmp_path / "x"))))
+        found = run_processes(params)
+        assert found == {"arm_controller": group.nodes["arm_controller"].process.pid,
+                         "container": group.nodes["container"].process.pid}
+    assert run_processes(params) == {}
