@@ -10,10 +10,19 @@ axes: each curve is drawn through :func:`thin`, which keeps, of every run of con
 the first, the last and the extremes of each coordinate (the "M4" rule of line rasterization), so
 the drawn line covers the same pixels while the legend placement and the renderer see a tenth of
 the points.
+
+Each figure is one function of the run (:func:`figure_functions`); :func:`write_figures` draws them
+in worker processes forked after matplotlib is imported, one per core, or one after the other.
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
+import traceback
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +40,10 @@ DPI = 110
 PNG_COMPRESS_LEVEL = 1
 #: Runs of samples per curve kept by :func:`thin`: about two per pixel column of the widest axes.
 THIN_BUCKETS = 1200
+_DEG = 180.0 / np.pi
+
+#: A function drawing one figure from the shared series and writing it; returns the file's path.
+FigureFunction = Callable[["_Plots"], Path]
 
 
 def thin_indices(*coords: np.ndarray, buckets: int = THIN_BUCKETS) -> np.ndarray:
@@ -76,93 +89,214 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s: tuple[float, float],
-                  params: RobotParams = PAPER, lyapunov: dict[str, np.ndarray] | None = None) -> list[Path]:
-    """Write the figures into `out_dir`; return their paths."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    ct = controller == "computed_torque"
-    t = run.t
-    q = run.q(true=True)
-    e = tracking_errors(run, true=True)
-    paths: list[Path] = []
+@dataclass(frozen=True)
+class _Plots:
+    """What every figure function draws from: the run, and the series several figures share."""
 
+    run: RunData
+    out_dir: Path
+    controller: str
+    arm_window_s: tuple[float, float]
+    params: RobotParams
+    lyapunov: dict[str, np.ndarray] | None
+    q: np.ndarray  #: whole-body configuration from the truth, (n, 6)
+    e: np.ndarray  #: tracking errors from the truth, (n, 6)
+
+    @property
+    def ct(self) -> bool:
+        return self.controller == "computed_torque"
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.run.t
+
+
+def _platform_path(p: _Plots) -> Path:
+    """Fig. 5 (Fig. 11 for computed torque): the platform in the (X, Y) plane."""
+    run, q = p.run, p.q
     fig = Figure(figsize=(6, 3.5), dpi=DPI)
     ax = fig.subplots()
     ax.plot(*thin(run.ref_platform[:, 0], run.ref_platform[:, 1]), color=DESIRED, label="desired trajectory")
     ax.plot(*thin(q[:, 0], q[:, 1]), color=REAL, label="real trajectory", linestyle="--")
-    ax.set(xlabel="x (m)", ylabel="y (m)", title=f"{controller}: platform in the (X, Y) plane")
+    ax.set(xlabel="x (m)", ylabel="y (m)", title=f"{p.controller}: platform in the (X, Y) plane")
     ax.axis("equal")
     ax.legend()
-    paths.append(_save(fig, out_dir / ("fig11_platform_path.png" if ct else "fig05_platform_path.png")))
+    return _save(fig, p.out_dir / ("fig11_platform_path.png" if p.ct else "fig05_platform_path.png"))
 
+
+def _end_effector_path(p: _Plots) -> Path:
+    """Fig. 6 (Fig. 12): the end effector in the workspace, desired and real."""
+    run, q = p.run, p.q
     # the end effector at the samples that thin the whole-body path q (it is a smooth function of q)
-    ee_real = np.array([kin.end_effector(q[k], params) for k in thin_indices(*q.T, buckets=THIN_BUCKETS // 4)])
+    ee_real = np.array([kin.end_effector(q[k], p.params) for k in thin_indices(*q.T, buckets=THIN_BUCKETS // 4)])
     fig = Figure(figsize=(6, 4.5), dpi=DPI)
     ax3 = fig.add_subplot(projection="3d")
     ax3.plot(*thin(run.ee_des[:, 0], run.ee_des[:, 1], run.ee_des[:, 2]), color=DESIRED, label="Desired")
     ax3.plot(ee_real[:, 0], ee_real[:, 1], ee_real[:, 2], color=REAL, label="Real")
-    ax3.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title=f"{controller}: end effector in the workspace")
+    ax3.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title=f"{p.controller}: end effector in the workspace")
     ax3.legend()
-    paths.append(_save(fig, out_dir / ("fig12_end_effector_path.png" if ct else "fig06_end_effector_path.png")))
+    return _save(fig, p.out_dir / ("fig12_end_effector_path.png" if p.ct else "fig06_end_effector_path.png"))
 
-    labels = ("x-position (m)", "y-position (m)", "phi-position (rad)")
-    fig = Figure(figsize=(10 if ct else 6, 7), dpi=DPI)
-    axes = fig.subplots(3, 2 if ct else 1, squeeze=False)
-    for i in range(3):
-        axes[i, 0].plot(*thin(t, run.ref_platform[:, i]), color=DESIRED, label="Desired")
-        axes[i, 0].plot(*thin(t, q[:, i]), color=REAL, label="Real", linestyle="--")
-        axes[i, 0].set(ylabel=labels[i])
-        axes[i, 0].legend(loc="best")
-    axes[-1, 0].set(xlabel="time (sec)")
-    if ct:
-        for i, name in enumerate(("error-x (m)", "error-y (m)", "error phi (rad)")):
-            axes[i, 1].plot(*thin(t, e[:, i]), color=REAL)
-            axes[i, 1].set(ylabel=name)
-        axes[-1, 1].set(xlabel="time (sec)")
-        paths.append(_save(fig, out_dir / "fig11_platform_tracking_and_errors.png"))
-    else:
-        paths.append(_save(fig, out_dir / "fig07_platform_tracking.png"))
-        fig = Figure(figsize=(6, 7), dpi=DPI)
-        axes1 = fig.subplots(3, 1)
-        for i, name in enumerate(("error-x (m)", "error-y (m)", "error phi (rad)")):
-            axes1[i].plot(*thin(t, e[:, i]), color=REAL)
-            axes1[i].set(ylabel=name)
-        axes1[-1].set(xlabel="time (sec)")
-        paths.append(_save(fig, out_dir / "fig08_platform_errors.png"))
 
-    deg = 180.0 / np.pi
-    window = (t >= arm_window_s[0]) & (t <= arm_window_s[1])
-    fig = Figure(figsize=(10 if ct else 6, 7), dpi=DPI)
-    axes = fig.subplots(3, 2 if ct else 1, squeeze=False)
+def _draw_platform_tracking(p: _Plots, axes: np.ndarray) -> None:
+    """x, y, phi desired and real over time into the column `axes` (3,)."""
+    run, t, q = p.run, p.t, p.q
+    for i, label in enumerate(("x-position (m)", "y-position (m)", "phi-position (rad)")):
+        axes[i].plot(*thin(t, run.ref_platform[:, i]), color=DESIRED, label="Desired")
+        axes[i].plot(*thin(t, q[:, i]), color=REAL, label="Real", linestyle="--")
+        axes[i].set(ylabel=label)
+        axes[i].legend(loc="best")
+    axes[-1].set(xlabel="time (sec)")
+
+
+def _draw_platform_errors(p: _Plots, axes: np.ndarray) -> None:
+    """The x, y, phi tracking errors over time into the column `axes` (3,)."""
+    for i, name in enumerate(("error-x (m)", "error-y (m)", "error phi (rad)")):
+        axes[i].plot(*thin(p.t, p.e[:, i]), color=REAL)
+        axes[i].set(ylabel=name)
+    axes[-1].set(xlabel="time (sec)")
+
+
+def _draw_joint_tracking(p: _Plots, axes: np.ndarray) -> None:
+    """q1..q3 desired and real over time [deg] into the column `axes` (3,)."""
+    run, t, q = p.run, p.t, p.q
     for i in range(3):
-        axes[i, 0].plot(*thin(t, run.ref_arm[:, i] * deg), color=DESIRED, label="Desired")
-        axes[i, 0].plot(*thin(t, q[:, 3 + i] * deg), color=REAL, label="Real", linestyle="--")
-        axes[i, 0].set(ylabel=f"q{i + 1} (deg)")
-        axes[i, 0].legend(loc="best")
-    axes[-1, 0].set(xlabel="time (sec)")
-    err_axes = axes[:, 1] if ct else None
-    if not ct:
-        paths.append(_save(fig, out_dir / "fig09_joint_tracking.png"))
-        fig = Figure(figsize=(6, 7), dpi=DPI)
-        err_fig_axes = fig.subplots(3, 1)
-        err_axes = err_fig_axes
+        axes[i].plot(*thin(t, run.ref_arm[:, i] * _DEG), color=DESIRED, label="Desired")
+        axes[i].plot(*thin(t, q[:, 3 + i] * _DEG), color=REAL, label="Real", linestyle="--")
+        axes[i].set(ylabel=f"q{i + 1} (deg)")
+        axes[i].legend(loc="best")
+    axes[-1].set(xlabel="time (sec)")
+
+
+def _draw_joint_errors(p: _Plots, axes: np.ndarray) -> None:
+    """The joint errors over time [deg] into the column `axes` (3,), each with its steady-state zoom."""
+    t, e = p.t, p.e
+    window = (t >= p.arm_window_s[0]) & (t <= p.arm_window_s[1])
     for i in range(3):
-        ax = err_axes[i]
-        ax.plot(*thin(t, e[:, 3 + i] * deg), color=REAL)
+        ax = axes[i]
+        ax.plot(*thin(t, e[:, 3 + i] * _DEG), color=REAL)
         ax.set(ylabel=f"error-q{i + 1} (deg)")
         inset = ax.inset_axes([0.55, 0.5, 0.42, 0.45])
-        inset.plot(*thin(t[window], e[window, 3 + i] * deg), color=REAL)
+        inset.plot(*thin(t[window], e[window, 3 + i] * _DEG), color=REAL)
         inset.set_title("steady state", fontsize=7)
         inset.tick_params(labelsize=6)
-    err_axes[-1].set(xlabel="time (sec)")
-    paths.append(_save(fig, out_dir / ("fig12_joint_tracking_and_errors.png" if ct else "fig10_joint_errors.png")))
+    axes[-1].set(xlabel="time (sec)")
 
+
+def _platform_tracking(p: _Plots) -> Path:
+    """Fig. 7: platform tracking."""
+    fig = Figure(figsize=(6, 7), dpi=DPI)
+    _draw_platform_tracking(p, fig.subplots(3, 1))
+    return _save(fig, p.out_dir / "fig07_platform_tracking.png")
+
+
+def _platform_errors(p: _Plots) -> Path:
+    """Fig. 8: platform errors."""
+    fig = Figure(figsize=(6, 7), dpi=DPI)
+    _draw_platform_errors(p, fig.subplots(3, 1))
+    return _save(fig, p.out_dir / "fig08_platform_errors.png")
+
+
+def _platform_tracking_and_errors(p: _Plots) -> Path:
+    """Fig. 11 (computed torque): platform tracking beside its errors."""
+    fig = Figure(figsize=(10, 7), dpi=DPI)
+    axes = fig.subplots(3, 2)
+    _draw_platform_tracking(p, axes[:, 0])
+    _draw_platform_errors(p, axes[:, 1])
+    return _save(fig, p.out_dir / "fig11_platform_tracking_and_errors.png")
+
+
+def _joint_tracking(p: _Plots) -> Path:
+    """Fig. 9: joint tracking."""
+    fig = Figure(figsize=(6, 7), dpi=DPI)
+    _draw_joint_tracking(p, fig.subplots(3, 1))
+    return _save(fig, p.out_dir / "fig09_joint_tracking.png")
+
+
+def _joint_errors(p: _Plots) -> Path:
+    """Fig. 10: joint errors with the steady-state zoom."""
+    fig = Figure(figsize=(6, 7), dpi=DPI)
+    _draw_joint_errors(p, fig.subplots(3, 1))
+    return _save(fig, p.out_dir / "fig10_joint_errors.png")
+
+
+def _joint_tracking_and_errors(p: _Plots) -> Path:
+    """Fig. 12 (computed torque): joint tracking beside its errors."""
+    fig = Figure(figsize=(10, 7), dpi=DPI)
+    axes = fig.subplots(3, 2)
+    _draw_joint_tracking(p, axes[:, 0])
+    _draw_joint_errors(p, axes[:, 1])
+    return _save(fig, p.out_dir / "fig12_joint_tracking_and_errors.png")
+
+
+def _lyapunov(p: _Plots) -> Path:
+    """The Lyapunov functions (eq. 38-39) over time, log scale."""
+    assert p.lyapunov is not None
+    fig = Figure(figsize=(6, 3.5), dpi=DPI)
+    ax = fig.subplots()
+    for name, values in p.lyapunov.items():
+        ax.semilogy(*thin(p.t, np.maximum(values, 1e-16)), label=name)
+    ax.set(xlabel="time (sec)", ylabel="value (J)", title="Lyapunov functions (eq. 38-39)")
+    ax.legend()
+    return _save(fig, p.out_dir / "lyapunov.png")
+
+
+def figure_functions(controller: str, *, lyapunov: dict[str, np.ndarray] | None = None) -> list[FigureFunction]:
+    """The functions drawing the figures of a `controller` run, in the order of the returned paths."""
+    if controller == "computed_torque":
+        funcs = [_platform_path, _end_effector_path, _platform_tracking_and_errors, _joint_tracking_and_errors]
+    else:
+        funcs = [_platform_path, _end_effector_path, _platform_tracking, _platform_errors, _joint_tracking,
+                 _joint_errors]
     if lyapunov is not None and np.isfinite(lyapunov["V3"]).any():
-        fig = Figure(figsize=(6, 3.5), dpi=DPI)
-        ax = fig.subplots()
-        for name, values in lyapunov.items():
-            ax.semilogy(*thin(t, np.maximum(values, 1e-16)), label=name)
-        ax.set(xlabel="time (sec)", ylabel="value (J)", title="Lyapunov functions (eq. 38-39)")
-        ax.legend()
-        paths.append(_save(fig, out_dir / "lyapunov.png"))
-    return paths
+        funcs.append(_lyapunov)
+    return funcs
+
+
+class FigureError(RuntimeError):
+    """A figure failed in a worker process; the message carries the worker's traceback."""
+
+
+#: The figure set of the running pool, inherited by its forked workers (never pickled).
+_FORKED: _Plots | None = None
+
+
+def _draw_in_worker(func: FigureFunction) -> tuple[Path | None, str]:
+    """In a worker: draw `func` from the inherited :data:`_FORKED`; (path, "") or (None, traceback text)."""
+    try:
+        assert _FORKED is not None, "not a worker forked by write_figures"
+        return func(_FORKED), ""
+    except BaseException:  # noqa: BLE001 - everything goes back to the parent as text
+        return None, traceback.format_exc()
+
+
+def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s: tuple[float, float],
+                  params: RobotParams = PAPER, lyapunov: dict[str, np.ndarray] | None = None,
+                  workers: int | None = None) -> list[Path]:
+    """Write the figures into `out_dir`; return their paths (in the order of :func:`figure_functions`).
+
+    The figures are independent: they are drawn by `workers` processes (default: one per core, at
+    most one per figure) forked from this one, so that they inherit matplotlib, already imported
+    with its font caches, and the run's arrays; a worker sends back only the path. ``workers=1``,
+    or a platform without ``fork``, draws them one after the other in this process; the files are
+    the same either way. A figure that fails raises :class:`FigureError` with the worker's traceback.
+    """
+    global _FORKED  # noqa: PLW0603 - the hand-over to forked workers
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plots = _Plots(run=run, out_dir=out_dir, controller=controller, arm_window_s=arm_window_s, params=params,
+                   lyapunov=lyapunov, q=run.q(true=True), e=tracking_errors(run, true=True))
+    funcs = figure_functions(controller, lyapunov=lyapunov)
+    if workers is None:
+        workers = min(os.cpu_count() or 1, len(funcs))
+    if workers <= 1 or len(funcs) <= 1 or "fork" not in mp.get_all_start_methods():
+        return [f(plots) for f in funcs]
+    _FORKED = plots
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            results = list(pool.map(_draw_in_worker, funcs))
+    finally:
+        _FORKED = None
+    failed = [(f, tb) for f, (_, tb) in zip(funcs, results) if tb]
+    if failed:
+        raise FigureError("\n".join(f"figure {f.__name__} failed in a worker process:\n{tb}" for f, tb in failed))
+    return [path for path, _ in results if path is not None]

@@ -1,15 +1,23 @@
-"""mm_bringup.figures: thinned curves keep what a pixel column shows; every figure is written."""
+"""mm_bringup.figures: thinned curves keep what a pixel column shows; every figure is written, the same
+pixels whether drawn in worker processes or in this one; a worker's failure reaches the caller."""
 
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
+import os
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.image import imread
 
+from mm_bringup import figures
 from mm_bringup.analysis import RunData
-from mm_bringup.figures import thin, thin_indices, write_figures
+from mm_bringup.figures import FigureError, thin, thin_indices, write_figures
+
+needs_fork = pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="no fork on this platform")
 
 
 def test_thinning_keeps_the_ends_and_every_runs_extremes() -> None:
@@ -62,3 +70,55 @@ def test_every_figure_of_the_paper_is_written(tmp_path: Path, controller: str, n
     assert [p.stem for p in paths] == names
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
+
+
+def _lyapunov(run: RunData) -> dict[str, np.ndarray]:
+    return {name: np.linspace(1.0, 0.1, len(run.t)) for name in ("V1", "V2", "V3")}
+
+
+@needs_fork
+@pytest.mark.parametrize("controller", ["decentralized", "computed_torque"])
+def test_figures_drawn_by_workers_equal_those_drawn_in_process(tmp_path: Path, controller: str) -> None:
+    run = _run()
+    kwargs = {"controller": controller, "arm_window_s": (3.0, 6.0), "lyapunov": _lyapunov(run)}
+    alone = write_figures(run, tmp_path / "alone", workers=1, **kwargs)
+    pooled = write_figures(run, tmp_path / "pooled", workers=3, **kwargs)
+    assert [p.name for p in pooled] == [p.name for p in alone]
+    assert pooled == [tmp_path / "pooled" / p.name for p in alone]
+    for a, b in zip(alone, pooled):
+        assert np.array_equal(imread(a), imread(b)), a.name
+    assert not mp.active_children()
+
+
+def _no_ink(plots: object) -> Path:
+    raise ValueError("the plotter ran out of ink")
+
+
+@needs_fork
+def test_a_failing_figure_raises_with_the_workers_traceback(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(figures, "_joint_errors", _no_ink)  # inherited by the forked workers
+    run = _run()
+    with pytest.raises(FigureError) as caught:
+        write_figures(run, tmp_path, controller="decentralized", arm_window_s=(3.0, 6.0), workers=2)
+    text = str(caught.value)
+    assert "_no_ink" in text and "Traceback" in text and "ValueError: the plotter ran out of ink" in text
+    assert not mp.active_children()
+
+
+def _dies(plots: object) -> Path:
+    os._exit(3)
+
+
+@needs_fork
+def test_a_worker_that_dies_raises_instead_of_hanging(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(figures, "_platform_errors", _dies)
+    with pytest.raises(BrokenProcessPool):
+        write_figures(_run(), tmp_path, controller="decentralized", arm_window_s=(3.0, 6.0), workers=2)
+    assert not mp.active_children()
+
+
+def test_one_worker_draws_in_process_and_raises_the_error_itself(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(figures, "_joint_errors", _no_ink)
+    with pytest.raises(ValueError, match="out of ink"):
+        write_figures(_run(), tmp_path, controller="decentralized", arm_window_s=(3.0, 6.0), workers=1)
