@@ -266,7 +266,7 @@ def _draw_in_worker(func: FigureFunction) -> tuple[Path | None, str]:
     try:
         assert _FORKED is not None, "not a worker forked by write_figures"
         return func(_FORKED), ""
-    except BaseException:  # noqa: BLE001 - everything goes back to the parent as text
+    except Exception:  # noqa: BLE001 - goes back to the parent as text (a KeyboardInterrupt goes back as itself)
         return None, traceback.format_exc()
 
 
@@ -293,7 +293,12 @@ def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s:
     _FORKED = plots
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
-            results = list(pool.map(_draw_in_worker, funcs))
+            futures = [pool.submit(_draw_in_worker, f) for f in funcs]
+            try:
+                results = [fut.result() for fut in futures]
+            except BaseException:  # a worker died, or Ctrl-C: drop the figures not started; the exit joins
+                pool.shutdown(cancel_futures=True)
+                raise
     finally:
         _FORKED = None
     failed = [(f, tb) for f, (_, tb) in zip(funcs, results) if tb]
