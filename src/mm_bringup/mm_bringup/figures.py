@@ -17,6 +17,7 @@ in worker processes forked after matplotlib is imported, one per core, or one af
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import traceback
@@ -291,6 +292,9 @@ def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s:
     if workers <= 1 or len(funcs) <= 1 or "fork" not in mp.get_all_start_methods():
         return [f(plots) for f in funcs]
     _FORKED = plots
+    # the workers' collector leaves the inherited objects alone: it would copy their pages (half the
+    # workers' page faults on a 40 s run)
+    gc.freeze()
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
             futures = [pool.submit(_draw_in_worker, f) for f in funcs]
@@ -300,6 +304,7 @@ def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s:
                 pool.shutdown(cancel_futures=True)
                 raise
     finally:
+        gc.unfreeze()
         _FORKED = None
     failed = [(f, tb) for f, (_, tb) in zip(funcs, results) if tb]
     if failed:
