@@ -330,8 +330,13 @@ def check_counts(bag_dir: Path, controller: Controller, *, realtime: bool = Fals
     return problems
 
 
-def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """metrics.json, report.md and figures/ for the bag in `bag_dir`, written into `out`."""
+def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = None,
+                figure_workers: int | None = None) -> dict[str, Any]:
+    """metrics.json, report.md and figures/ for the bag in `bag_dir`, written into `out`.
+
+    The figures are drawn by `figure_workers` forked processes (None: one per core; 1: in this
+    process), see :func:`mm_bringup.figures.write_figures`.
+    """
     from mm_bringup.figures import write_figures  # noqa: PLC0415 - matplotlib only when asked
 
     run = analysis.load_run(bag_dir)
@@ -343,7 +348,7 @@ def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = No
         lyap = analysis.lyapunov_series(run, K=load_gains(info.get("gains")).arm.K)  # the run's own gains file
     metrics = analysis.compute_metrics(run, info=info, V3=None if lyap is None else lyap["V3"])
     figures = write_figures(run, out / "figures", controller=str(metrics["controller"]),
-                            arm_window_s=tuple(metrics["window"]["arm_s"]), lyapunov=lyap)
+                            arm_window_s=tuple(metrics["window"]["arm_s"]), lyapunov=lyap, workers=figure_workers)
     analysis.write_metrics(metrics, out / "metrics.json")
     analysis.write_report(metrics, out / "report.md", figures=figures)
     return metrics
