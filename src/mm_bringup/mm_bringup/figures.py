@@ -12,7 +12,7 @@ the drawn line covers the same pixels while the legend placement and the rendere
 the points.
 
 Each figure is one function of the run (:func:`figure_functions`); :func:`write_figures` draws them
-in worker processes forked after matplotlib is imported, one per core, or one after the other.
+in worker processes forked after matplotlib is imported, one per idle core, or one after the other.
 """
 
 from __future__ import annotations
@@ -254,6 +254,21 @@ def figure_functions(controller: str, *, lyapunov: dict[str, np.ndarray] | None 
     return funcs
 
 
+def default_workers(figures: int) -> int:
+    """Worker processes for `figures` figures: one per core not busy with other work, at most one per figure.
+
+    The busy cores are the 1-minute load average less this process. Workers on cores that other work
+    holds only slow the figures down: on the 2-core machine with a soak test holding one core, two
+    workers drew a 40 s run's figures in 1.4 s against 1.0 s in process.
+    """
+    cpus = os.cpu_count() or 1
+    try:
+        others = max(0.0, os.getloadavg()[0] - 1.0)
+    except OSError:  # no load average on this platform
+        others = 0.0
+    return max(1, min(figures, cpus, int(cpus - others + 0.5)))
+
+
 class FigureError(RuntimeError):
     """A figure failed in a worker process; the message carries the worker's traceback."""
 
@@ -276,11 +291,12 @@ def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s:
                   workers: int | None = None) -> list[Path]:
     """Write the figures into `out_dir`; return their paths (in the order of :func:`figure_functions`).
 
-    The figures are independent: they are drawn by `workers` processes (default: one per core, at
-    most one per figure) forked from this one, so that they inherit matplotlib, already imported
-    with its font caches, and the run's arrays; a worker sends back only the path. ``workers=1``,
-    or a platform without ``fork``, draws them one after the other in this process; the files are
-    the same either way. A figure that fails raises :class:`FigureError` with the worker's traceback.
+    The figures are independent: they are drawn by `workers` processes (default:
+    :func:`default_workers`, one per idle core) forked from this one, so that they inherit
+    matplotlib, already imported with its font caches, and the run's arrays; a worker sends back
+    only the path. ``workers=1``, or a platform without ``fork``, draws them one after the other in
+    this process; the files are the same either way. A figure that fails raises
+    :class:`FigureError` with the worker's traceback.
     """
     global _FORKED  # noqa: PLW0603 - the hand-over to forked workers
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -288,7 +304,7 @@ def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s:
                    lyapunov=lyapunov, q=run.q(true=True), e=tracking_errors(run, true=True))
     funcs = figure_functions(controller, lyapunov=lyapunov)
     if workers is None:
-        workers = min(os.cpu_count() or 1, len(funcs))
+        workers = default_workers(len(funcs))
     if workers <= 1 or len(funcs) <= 1 or "fork" not in mp.get_all_start_methods():
         return [f(plots) for f in funcs]
     _FORKED = plots

@@ -122,3 +122,17 @@ def test_one_worker_draws_in_process_and_raises_the_error_itself(tmp_path: Path,
     monkeypatch.setattr(figures, "_joint_errors", _no_ink)
     with pytest.raises(ValueError, match="out of ink"):
         write_figures(_run(), tmp_path, controller="decentralized", arm_window_s=(3.0, 6.0), workers=1)
+
+
+@pytest.mark.parametrize(("cpus", "load", "figures_", "workers"), [
+    (2, 0.3, 7, 2),  # a quiet machine: both cores
+    (2, 1.0, 7, 2),  # the load is this process
+    (2, 2.1, 7, 1),  # another job holds a core: in process
+    (8, 1.0, 5, 5),  # at most one per figure
+    (4, 9.0, 7, 1),  # overloaded: still one
+])
+def test_default_workers_count_the_idle_cores(monkeypatch: pytest.MonkeyPatch, cpus: int, load: float,
+                                              figures_: int, workers: int) -> None:
+    monkeypatch.setattr(os, "cpu_count", lambda: cpus)
+    monkeypatch.setattr(os, "getloadavg", lambda: (load, load, load))
+    assert figures.default_workers(figures_) == workers
