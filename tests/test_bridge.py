@@ -4,7 +4,6 @@ drives it from a scripted controller in this process (lockstep unless stated).""
 from __future__ import annotations
 
 import os
-import random
 import subprocess
 import sys
 import time
@@ -22,11 +21,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from mm_bringup.processes import lease_domain
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
 
-_DOMAINS = iter(random.Random(os.getpid() ^ int(time.time())).sample(range(100, 231), 40))
 # The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -56,7 +55,8 @@ class Run:
 
     def __init__(self, controller: Controller, *, params: dict[str, object], stamp_offset_ns: int = 0,
                  timeout_s: float = 90.0) -> None:
-        self.domain = next(_DOMAINS)
+        self.lease = lease_domain()  # released when the run ends (below)
+        self.domain = self.lease.domain_id
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=self.domain)
         self.node = Node("bridge_test_driver", context=self.context)
@@ -97,6 +97,7 @@ class Run:
             executor.shutdown()
             n.destroy_node()
             rclpy.try_shutdown(context=self.context)
+            self.lease.release()
         self.returncode = self.proc.returncode
 
     def _on_joints(self, msg: JointState) -> None:

@@ -4,19 +4,19 @@ timeouts, warns about a too-slow control rate, and refuses invalid parameters.""
 from __future__ import annotations
 
 import os
-import random
 import subprocess
 import sys
 
-_RNG = random.Random(os.getpid() * 7919)
+from mm_bringup.processes import lease_domain
 
 
 def _bridge(*params: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(_RNG.randrange(100, 231)))
     args = [sys.executable, "-m", "mm_sim.nodes.bridge", "--ros-args"]
     for p in params:
         args += ["-p", p]
-    return subprocess.run(args, env=env, capture_output=True, text=True, timeout=timeout)
+    with lease_domain() as lease:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id))
+        return subprocess.run(args, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def test_bridge_alone_runs_on_timeouts_and_warns_about_a_slow_control_rate() -> None:

@@ -10,7 +10,6 @@ SIGINT with its recorder's bag finalized; a bad ``--nodes`` exits 2 naming the n
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import time
@@ -31,7 +30,7 @@ def _run(tmp_path: Path, name: str, *, compose: bool) -> Path:
     preset = tmp_path / "lossy.yaml"
     preset.write_text(yaml.safe_dump({"extends": "paper", "link": {"command_loss": 0.2, "sensor_loss": 0.2}}))
     result = execute(prepare(RunOptions(hardware=str(preset), duration_s=DURATION_S, seed=7, out=tmp_path / name,
-                                        domain_id=random.SystemRandom().randint(120, 232), progress=False,
+                                        progress=False,
                                         analyse=False, compose=compose)))
     assert result.failures == [], result.failures
     expected_processes = {"container"} if compose else {"bridge", "recorder", "trajectory_generator"}
@@ -68,8 +67,8 @@ def _container(args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
                             stderr=subprocess.STDOUT, text=True)
 
 
-def test_a_container_stops_on_sigint_with_its_bag_finalized(tmp_path: Path) -> None:
-    env = ros_environment(domain_id=random.SystemRandom().randint(120, 232))
+def test_a_container_stops_on_sigint_with_its_bag_finalized(tmp_path: Path, ros_domain: int) -> None:
+    env = ros_environment(domain_id=ros_domain)
     bag = tmp_path / "bag"
     proc = _container(["--nodes", "recorder", "--ros-args", "-p", f"output:={bag}", "-p", "diagnostics_period:=0.1"],
                       env)
@@ -89,8 +88,8 @@ def test_a_container_stops_on_sigint_with_its_bag_finalized(tmp_path: Path) -> N
     assert bag_info(bag).counts.get(T.DIAGNOSTICS.name, 0) >= 1
 
 
-def test_an_unknown_node_exits_2_and_names_it(tmp_path: Path) -> None:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.SystemRandom().randint(120, 232)))
+def test_an_unknown_node_exits_2_and_names_it(tmp_path: Path, ros_domain: int) -> None:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
     proc = _container(["--nodes", "bridge,planner"], env)
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2, out

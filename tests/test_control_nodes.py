@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from mm_bringup.processes import lease_domain
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
@@ -122,7 +123,11 @@ class Harness:
 
 @pytest.fixture(scope="module")
 def harness() -> Iterator[Harness]:
-    domain = random.Random(os.getpid() ^ time.time_ns()).randrange(150, 231)
+    with lease_domain() as lease:
+        yield from _harness(lease.domain_id)
+
+
+def _harness(domain: int) -> Iterator[Harness]:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     procs = {}
     for name, remaps in NODES.items():
@@ -357,8 +362,9 @@ def test_trajectory_generator_publishes_the_reference_of_each_clock_tick_until_t
     (["-p", "kx:=0.0"], ["kx", "0.0", "> 0"]),
     (["-p", "K_dv:=[3.9, -0.09]"], ["K_dv", "-0.09", "positive definite"]),
 ])
-def test_invalid_gain_fails_at_start_naming_parameter_value_and_range(args: list[str], expected: list[str]) -> None:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randrange(150, 231)))
+def test_invalid_gain_fails_at_start_naming_parameter_value_and_range(args: list[str], expected: list[str],
+                                                                      ros_domain: int) -> None:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
     proc = subprocess.run([_executable("platform_controller"), "--ros-args", *args], env=env, capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2

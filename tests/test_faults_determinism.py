@@ -14,7 +14,6 @@ bag. Left out, with the reason:
 
 from __future__ import annotations
 
-import random
 from collections import defaultdict
 from pathlib import Path
 
@@ -44,7 +43,7 @@ def test_two_lockstep_runs_with_the_same_seed_record_identical_payloads(tmp_path
     bags = []
     for name in ("a", "b"):
         result = execute(prepare(RunOptions(hardware=str(preset), duration_s=DURATION_S, seed=7, out=tmp_path / name,
-                                            domain_id=random.SystemRandom().randint(120, 232), progress=False,
+                                            progress=False,
                                             analyse=False)))
         assert result.failures == [], result.failures
         bags.append(payloads(result.out / "bag"))

@@ -19,7 +19,6 @@ from __future__ import annotations
 import array
 import math
 import os
-import random
 import subprocess
 import sys
 import time
@@ -41,6 +40,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
+from mm_bringup.processes import lease_domain
 from mm_control import conversions as conv
 from mm_control.nodes.common import MAX_FUTURE_NS
 from mm_control.trajectory import load_trajectory
@@ -78,10 +78,6 @@ OUTPUTS: dict[str, type] = {
 TYPES: dict[str, type] = {"/odom": Odometry, "/joint_states": JointState, "/mm/reference/platform":
                           MultiDOFJointTrajectory, "/mm/reference/arm": JointTrajectory,
                           DESIRED_VELOCITY: MultiDOFJointTrajectory, "/clock": Clock}
-
-
-def _domain() -> int:
-    return random.Random(os.getpid() ^ time.time_ns()).randrange(100, 231)
 
 
 def _executable(name: str) -> str:
@@ -238,7 +234,11 @@ def bad_messages(topic: str, good: Any, *, past_ns: int, future_ns: int) -> dict
 
 @pytest.fixture(scope="module")
 def control() -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str]]]]:
-    domain = _domain()
+    with lease_domain() as lease:
+        yield from _control(lease.domain_id)
+
+
+def _control(domain: int) -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str]]]]:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     procs = {}
     for name, remaps in NODES.items():
@@ -335,8 +335,8 @@ def test_the_trajectory_generator_rejects_clock_from_the_past_and_far_future(con
 # ------------------------------------------------------------------------------------- bridge
 
 
-def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_bridge() -> None:
-    domain = _domain()
+def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_bridge(ros_domain: int) -> None:
+    domain = ros_domain
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     params = {"plant": "model", "hardware": "ideal", "mode": "lockstep", "lockstep_timeout_s": 0.05,
               "duration_s": 60.0, "diagnostics_period_ticks": 1}

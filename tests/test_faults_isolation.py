@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import ipaddress
 import os
-import random
 import shutil
 import signal
 import socket
@@ -108,9 +107,9 @@ def _run_with_probe(tmp: Path, domain: int, probe) -> RunResult:  # noqa: ANN001
         thread.join()
 
 
-def test_no_node_has_a_socket_that_talks_to_a_non_loopback_peer(tmp_path: Path) -> None:
+def test_no_node_has_a_socket_that_talks_to_a_non_loopback_peer(tmp_path: Path, ros_domain: int) -> None:
     seen: dict[str, list[tuple[str, tuple[str, int], tuple[str, int]]]] = {}
-    domain = random.SystemRandom().randint(120, 232)
+    domain = ros_domain
     first, last = 7400 + 250 * domain, 7400 + 250 * domain + 249
 
     def probe(pids: dict[str, int]) -> bool:
@@ -136,11 +135,11 @@ def test_no_node_has_a_socket_that_talks_to_a_non_loopback_peer(tmp_path: Path) 
 
 @pytest.mark.skipif(shutil.which("tcpdump") is None or os.geteuid() != 0,
                     reason="needs tcpdump and the right to capture (CI's image has neither)")
-def test_no_dds_packet_of_a_run_is_seen_on_any_non_loopback_interface(tmp_path: Path) -> None:
+def test_no_dds_packet_of_a_run_is_seen_on_any_non_loopback_interface(tmp_path: Path, ros_domain: int) -> None:
     interfaces = _interfaces()
     if not interfaces:
         pytest.skip("no non-loopback interface is up")
-    domain = random.SystemRandom().randint(120, 232)
+    domain = ros_domain
     first, last = 7400 + 250 * domain, 7400 + 250 * domain + 249
     captures = []
     for iface in interfaces:

@@ -12,7 +12,6 @@ is tested in tests/test_graph.py.
 from __future__ import annotations
 
 import os
-import random
 import signal
 import threading
 import time
@@ -29,10 +28,6 @@ from mm_description import topics as T
 DT_NS = 2_000_000  # 500 Hz
 #: A generous bound on the wall time of a killed run (start-up, 1 s of sim at ~0.3x, grace, stop): no hang.
 NO_HANG_S = 150.0
-
-
-def _domain() -> int:
-    return random.SystemRandom().randint(120, 232)
 
 
 def kill_when_running(name: str, out: Path, *, bag_bytes: int = 300_000) -> threading.Thread:
@@ -84,7 +79,7 @@ def test_a_killed_controller_ends_the_run_after_the_watchdog_zeroed_its_torques(
         victim: str, controller: Controller, zeroed: list[int], tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / victim
-    options = RunOptions(controller=controller, duration_s=6.0, out=out, domain_id=_domain(), progress=False,
+    options = RunOptions(controller=controller, duration_s=6.0, out=out, progress=False,
                          hardware="ideal", analyse=False)
     killer = kill_when_running(victim, out)
     start = time.monotonic()
@@ -125,7 +120,7 @@ def json_exit_codes(summary: str) -> dict[str, str]:
 def test_a_killed_bridge_ends_the_run_at_once_and_the_bag_is_still_analysed(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "bridge"
-    options = RunOptions(duration_s=6.0, out=out, domain_id=_domain(), progress=False, hardware="ideal")
+    options = RunOptions(duration_s=6.0, out=out, progress=False, hardware="ideal")
     killer = kill_when_running("bridge", out)
     start = time.monotonic()
     code = main_run(options)

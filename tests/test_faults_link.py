@@ -27,7 +27,6 @@ and 30 ms (15 ticks at 500 Hz) of command latency; the paper trajectory for 4 s.
 from __future__ import annotations
 
 import math
-import random
 from pathlib import Path
 from typing import Any
 
@@ -45,15 +44,11 @@ RETUNED_GAINS = default_gains_path().with_name("gains_latency_30ms.yaml")
 SERVO_TORQUE_LIMIT_NM = 6.0  # MX-64T stall torque (paper preset)
 
 
-def _domain() -> int:
-    return random.SystemRandom().randint(120, 232)
-
-
 def _run(tmp: Path, name: str, link: dict[str, Any], *, gains: Path | None = None) -> RunResult:
     preset = tmp / f"{name}.yaml"
     preset.write_text(yaml.safe_dump({"extends": "paper", "link": link}), encoding="utf-8")
     return execute(prepare(RunOptions(hardware=str(preset), gains=gains, duration_s=DURATION_S, out=tmp / name,
-                                      domain_id=_domain(), progress=False)))
+                                      progress=False)))
 
 
 def _arm_effort_swing(result: RunResult) -> np.ndarray:

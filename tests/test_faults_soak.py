@@ -16,7 +16,6 @@ may grow by at most GROWTH_BOUND_KB over the rest of the run.
 from __future__ import annotations
 
 import os
-import random
 import threading
 import time
 from collections import defaultdict
@@ -75,7 +74,7 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
     sampler.start()
     try:
         result = execute(prepare(RunOptions(trajectory=str(trajectory), duration_s=SOAK_S, out=out, progress=False,
-                                            domain_id=random.SystemRandom().randint(120, 232), analyse=False,
+                                            analyse=False,
                                             compose=COMPOSE)))
     finally:
         done.set()

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import signal
 import threading
 import time
@@ -28,13 +27,9 @@ DURATION_S = 3.0
 TICKS = int(DURATION_S * 500)
 
 
-def _domain() -> int:
-    return random.SystemRandom().randint(120, 232)
-
-
 def _run(tmp: Path, controller: Controller, **kw: object):  # noqa: ANN202
     options = RunOptions(controller=controller, duration_s=DURATION_S, out=tmp / controller.value,
-                         domain_id=_domain(), progress=False, **kw)  # type: ignore[arg-type]
+                         progress=False, **kw)  # type: ignore[arg-type]
     return execute(prepare(options))
 
 
@@ -99,7 +94,7 @@ def test_the_computed_torque_graph_runs_and_records_both_efforts(tmp_path: Path)
 
 
 def test_a_killed_recorder_is_reported_and_its_bag_recovered(tmp_path: Path) -> None:
-    options = RunOptions(duration_s=6.0, out=tmp_path / "killed", domain_id=_domain(), progress=False,
+    options = RunOptions(duration_s=6.0, out=tmp_path / "killed", progress=False,
                          hardware="ideal")
     prepared = prepare(options)
 

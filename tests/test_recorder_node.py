@@ -1,6 +1,6 @@
 """Topic-level tests of the ``recorder`` and ``replay`` nodes (mm_bringup.nodes).
 
-Each test runs the node as a subprocess on its own ROS domain (random id 100-199), talks to it
+Each test runs the node as a subprocess on its own ROS domain (leased: ``ros_domain``), talks to it
 from this process through rclpy, and waits on matched endpoints or on the recorder's own
 /diagnostics counts, never on fixed sleeps.
 """
@@ -8,7 +8,6 @@ from this process through rclpy, and waits on matched endpoints or on the record
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -96,8 +95,8 @@ class Ros:
 
 
 @pytest.fixture
-def ros(tmp_path: Path) -> Iterator[Ros]:
-    domain_id = random.randint(100, 199)
+def ros(tmp_path: Path, ros_domain: int) -> Iterator[Ros]:
+    domain_id = ros_domain
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = rclpy.create_node("recorder_test_probe", context=context)

@@ -100,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="run directory (default: runs/<timestamp>-<controller>/)")
     run.add_argument("--param", action="append", metavar="NODE.NAME:=VALUE",
                      help="override a node parameter, e.g. bridge.control_rate_hz:=1000 (repeatable)")
-    run.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the run (default: random)")
+    run.add_argument("--domain-id", type=int, default=None,
+                     help="ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else a free one leased for the run)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     run.add_argument("--compose", action="store_true",
                      help="every node in one process on one executor (the `container` executable) instead of "

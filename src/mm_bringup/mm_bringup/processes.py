@@ -8,11 +8,14 @@ Pure Python (subprocess, signal); no ROS import.
 
 from __future__ import annotations
 
+import fcntl
 import os
+import random
 import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -59,6 +62,53 @@ class RunningNode:
         except OSError:
             return ""
         return "\n".join(text.splitlines()[-lines:])
+
+
+#: Where :func:`lease_domain` keeps one lock file per ROS domain.
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "mm-ros-domains"
+
+
+@dataclass
+class DomainLease:
+    """A ROS_DOMAIN_ID that no other holder of a lease on this machine has: an exclusive ``flock`` on
+    ``DOMAIN_LOCK_DIR/<id>.lock``, held by this process until :meth:`release` (or its exit)."""
+
+    domain_id: int
+    _fd: int | None = field(default=None, repr=False)
+
+    def release(self) -> None:
+        """Give the domain back (idempotent)."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)
+
+    def __enter__(self) -> DomainLease:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def lease_domain(*, low: int = 1, high: int = 232) -> DomainLease:
+    """A domain in `low`..`high` leased for this process alone: two runs or test sessions on one machine
+    never share one, so their DDS traffic cannot cross (a random pick collides with probability 1/232 per
+    pair). Processes that do not take leases (another ROS user) are not seen. Raises ProcessError when every
+    domain of the range is held."""
+    if not 0 <= low <= high <= 232:
+        raise ProcessError(f"domain range {low}..{high} is invalid; allowed: within 0..232")
+    DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    candidates = list(range(low, high + 1))
+    random.SystemRandom().shuffle(candidates)
+    for domain in candidates:
+        fd = os.open(DOMAIN_LOCK_DIR / f"{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return DomainLease(domain, fd)
+    raise ProcessError(f"every ROS domain in {low}..{high} is leased by another run on this machine "
+                       f"(locks in {DOMAIN_LOCK_DIR})")
 
 
 def ros_environment(*, domain_id: int, localhost_only: bool = True,

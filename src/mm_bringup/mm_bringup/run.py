@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import random
 import signal
 import sys
 import time
@@ -40,7 +39,7 @@ import yaml
 from mm_bringup import analysis
 from mm_bringup.bag import BagDamagedError, bag_info, recover
 from mm_bringup.graph import EXECUTABLES, Controller, endpoints, node_names, per_tick_topics
-from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, ros_environment
+from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, lease_domain, ros_environment
 from mm_description.errors import ConfigError, MmError
 
 
@@ -100,7 +99,7 @@ class PreparedRun:
     node_parameters: dict[str, dict[str, Any]]
     duration_s: float
     control_rate_hz: float
-    domain_id: int
+    domain_id: int | None  # None: lease one at execute() (processes.lease_domain)
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -156,12 +155,12 @@ def prepare(options: RunOptions) -> PreparedRun:
     return PreparedRun(options, Path(out), params, duration, rate, domain, info)
 
 
-def _pick_domain() -> int:
-    """A domain for this run: ROS_DOMAIN_ID if the caller set one, else a random one in 1..232."""
+def _pick_domain() -> int | None:
+    """The domain the caller chose with ROS_DOMAIN_ID, if any; None: execute() leases a free one."""
     env = os.environ.get("ROS_DOMAIN_ID")
     if env and env.isdigit() and 0 <= int(env) <= 232:
         return int(env)
-    return random.SystemRandom().randint(1, 232)
+    return None
 
 
 def write_params_file(run: PreparedRun, path: Path) -> None:
@@ -211,21 +210,30 @@ class _Progress:
 
 
 def execute(run: PreparedRun) -> RunResult:
-    """Start the graph, run it to the end, stop it, analyse the bag."""
+    """Start the graph, run it to the end, stop it, analyse the bag. Without a chosen domain, the run holds a
+    lease on a free one (:func:`mm_bringup.processes.lease_domain`) from start to end."""
+    lease = lease_domain() if run.domain_id is None else None
+    try:
+        return _execute(run, run.domain_id if lease is None else lease.domain_id)
+    finally:
+        if lease is not None:
+            lease.release()
+
+
+def _execute(run: PreparedRun, domain: int) -> RunResult:
     from mm_bringup.nodes.supervisor import Supervisor  # noqa: PLC0415 - rclpy only when running
 
     run.out.mkdir(parents=True, exist_ok=True)
     params_path = run.out / "params.yaml"
     write_params_file(run, params_path)
-    (run.out / "run.json").write_text(json.dumps({**run.info, "domain_id": run.domain_id}, indent=2) + "\n")
-    env = ros_environment(domain_id=run.domain_id)
+    (run.out / "run.json").write_text(json.dumps({**run.info, "domain_id": domain}, indent=2) + "\n")
+    env = ros_environment(domain_id=domain)
     names = node_names(run.options.controller)
     failures: list[str] = []
     t_start = time.monotonic()
     group = ProcessGroup(env=env, log_dir=run.out / "logs")
-    os.environ["ROS_DOMAIN_ID"] = str(run.domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
-    supervisor = Supervisor()
+    supervisor = Supervisor(domain_id=domain)
     progress = _Progress(run.duration_s, enabled=run.options.progress)
     exit_codes: dict[str, int] = {}
     try:
@@ -302,7 +310,9 @@ def execute(run: PreparedRun) -> RunResult:
         failures.append(f"no usable bag: {exc}")
         return result
     if run.options.analyse:
-        result.metrics = analyse_bag(bag_dir, run.out, info=run.info)
+        # Figures in this process: it ran the supervisor's DDS participant, whose native threads make
+        # forking figure workers (mm_bringup.figures) a risk; `mm analyze` in a fresh process forks them.
+        result.metrics = analyse_bag(bag_dir, run.out, info=run.info, figure_workers=1)
         result.metrics["wall_s"] = result.wall_s
         analysis.write_metrics(result.metrics, run.out / "metrics.json")
     # Checked with or without analysis: a bag missing ticks must never pass as a clean run.

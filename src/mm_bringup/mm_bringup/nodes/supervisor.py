@@ -23,9 +23,10 @@ from mm_description import topics as T
 class Supervisor:
     """A node in the calling process plus its executor; call :meth:`close` when done."""
 
-    def __init__(self, *, name: str = "mm_supervisor") -> None:
+    def __init__(self, *, name: str = "mm_supervisor", domain_id: int | None = None) -> None:
+        """`domain_id`: the run's ROS domain (default: ROS_DOMAIN_ID, as rclpy reads it)."""
         if not rclpy.ok():
-            rclpy.init(args=None)
+            rclpy.init(args=None, domain_id=domain_id)
         self.node = Node(name)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
