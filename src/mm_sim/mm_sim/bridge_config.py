@@ -49,6 +49,9 @@ PARAMETERS: dict[str, Spec] = {
     "mode": Spec("lockstep or realtime", choices=tuple(m.value for m in Mode)),
     "lockstep_timeout_s": Spec("lockstep: wall-clock wait for the commands of a tick before the watchdog policy [s]",
                                1e-3, 600.0),
+    "first_tick_timeout_s": Spec("lockstep with wait_for_graph: wall-clock wait for the commands of the first "
+                                 "tick [s]. DDS discovery may still be matching the controllers' writers with this "
+                                 "node's readers when every endpoint is already visible in the graph", 1e-3, 600.0),
     "watchdog_timeout_s": Spec("motor-driver watchdog: a held command older than this is replaced by zero torque "
                                "(sim time for radio loss, wall time for realtime staleness) [s]", 1e-3, 60.0),
     "seed": Spec("seed of the radio's random generator [-]", 0, 2**31 - 1),
@@ -84,6 +87,7 @@ class BridgeConfig:
     physics_rate_hz: float = 2000.0
     mode: Mode = Mode.LOCKSTEP
     lockstep_timeout_s: float = 1.0
+    first_tick_timeout_s: float = 10.0
     watchdog_timeout_s: float = 0.1
     seed: int = 0
     duration_s: float = 0.0

@@ -168,7 +168,8 @@ class Bridge(Node):
         self._tick_ns = t_ns
         self._current = {}
         self._waiting = True
-        self._deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+        first = ob.k == 0 and self.cfg.wait_for_graph
+        self._deadline = time.monotonic() + (self.cfg.first_tick_timeout_s if first else self.cfg.lockstep_timeout_s)
 
     def _advance(self, wheel: np.ndarray | None, arm: np.ndarray | None) -> None:
         self._waiting = False
