@@ -14,8 +14,10 @@ End of the run. A container that hosts the bridge ends when the bridge has stepp
 ``duration_s`` (as the bridge's own process does): if it also hosts the recorder, it first spins
 until the recorder holds every per-tick message of every published tick (at most
 :data:`DRAIN_TIMEOUT_S` of wall time), then finalizes the bag and exits 0. SIGINT and SIGTERM stop
-it at any time: the executor stops between two callbacks, every node is destroyed in reverse start
-order (the recorder, started first, last: its bag is finalized with everything it took), exit 0.
+it at any time: the executor stops between two callbacks, a hosted recorder takes what DDS has
+already delivered to it (until nothing new comes for :data:`QUIET_S`, at most
+:data:`QUIESCE_TIMEOUT_S`; a second signal cuts this short), every node is destroyed in reverse
+start order (the recorder, started first, last: its bag is finalized with everything it took), exit 0.
 The signals are handled here, not by rclpy: rclpy's handler shuts the context down under a running
 EventsExecutor, which lost whole topics from the recorder's bag (tests/test_recorder_node.py).
 
@@ -58,6 +60,8 @@ SLICE_S = 0.1
 DRAIN_TIMEOUT_S = 10.0
 #: Wall seconds without a new message after which the recorder is deemed to have taken everything.
 QUIET_S = 0.05
+#: Wall seconds the recorder gets at the end (or after a signal) to take what DDS has delivered.
+QUIESCE_TIMEOUT_S = 2.0
 
 
 def parse_nodes(text: str) -> list[str]:
@@ -84,7 +88,8 @@ class Container:
 
     def __init__(self) -> None:
         self.nodes: dict[str, Node] = {}
-        self.stop: Future = Future()
+        self.stop: Future = Future()  # the first SIGINT/SIGTERM
+        self.abort: Future = Future()  # a second one: no more waiting for the recorder
         self.executor = EventsExecutor()
 
     def add(self, name: str) -> None:
@@ -103,43 +108,44 @@ class Container:
         return done.done()
 
     def run(self) -> None:
-        """Spin until the hosted bridge is done and the hosted recorder has its data, or until stopped."""
-        bridge = self.nodes.get("bridge")
-        if bridge is None:
-            self.spin_until(self.stop)
+        """Spin until the hosted bridge is done (or, without a bridge, until stopped); then let a hosted
+        recorder take every message of the run and whatever DDS has delivered to it."""
+        bridge, recorder = self.nodes.get("bridge"), self.nodes.get("recorder")
+        finished = self.spin_until(self.stop if bridge is None else bridge.finished)  # type: ignore[attr-defined]
+        if recorder is None:
             return
-        if not self.spin_until(bridge.finished):  # type: ignore[attr-defined]
-            return
-        recorder = self.nodes.get("recorder")
-        if recorder is not None:
-            self._drain(recorder, ticks=int(bridge.sim.k))  # type: ignore[attr-defined]
+        if finished and bridge is not None:
+            self._wait_for_ticks(recorder, ticks=int(bridge.sim.k))  # type: ignore[attr-defined]
+        self._quiesce(recorder)
 
-    def _drain(self, recorder: Node, *, ticks: int) -> None:
-        """Spin until `recorder` holds `ticks` messages of every per-tick topic of the hosted graph, and then
-        until it takes nothing new for QUIET_S (the nodes' last /diagnostics, the bridge's loop statistics)."""
+    def _wait_for_ticks(self, recorder: Node, *, ticks: int) -> None:
+        """Spin until `recorder` holds `ticks` messages of every per-tick topic of the hosted graph."""
         controller = (Controller.COMPUTED_TORQUE if "computed_torque_controller" in self.nodes
                       else Controller.DECENTRALIZED)
         realtime = getattr(self.nodes["bridge"], "cfg").mode.value == "realtime"
         expected = per_tick_topics(controller, realtime=realtime)
-        never: Future = Future()
         deadline = time.monotonic() + DRAIN_TIMEOUT_S
-
-        def counts() -> dict[str, int]:
-            return dict(recorder.counts)  # type: ignore[attr-defined]
-
         while not self.stop.done() and time.monotonic() < deadline:
-            if all(counts().get(t, 0) >= ticks for t in expected):
-                break
-            self.executor.spin_until_future_complete(never, timeout_sec=0.01)
-        else:
-            short = {t: counts().get(t, 0) for t in expected if counts().get(t, 0) < ticks}
-            recorder.get_logger().warning(f"after {DRAIN_TIMEOUT_S:g} s the bag still misses ticks of {short} "
-                                          f"(expected {ticks} each)")
-            return
+            counts = recorder.counts  # type: ignore[attr-defined]
+            if all(counts.get(t, 0) >= ticks for t in expected):
+                return
+            self.executor.spin_until_future_complete(self.stop, timeout_sec=0.01)
+        counts = recorder.counts  # type: ignore[attr-defined]
+        short = {t: counts.get(t, 0) for t in expected if counts.get(t, 0) < ticks}
+        if short:
+            recorder.get_logger().warning(f"the bag misses ticks of {short} (expected {ticks} each)")
+
+    def _quiesce(self, recorder: Node) -> None:
+        """Spin until `recorder` takes nothing new for QUIET_S (at most QUIESCE_TIMEOUT_S, or until a second
+        signal): the messages DDS delivered before the end, such as the nodes' last /diagnostics."""
+        deadline = time.monotonic() + QUIESCE_TIMEOUT_S
         before = -1
-        while not self.stop.done() and time.monotonic() < deadline and sum(counts().values()) != before:
-            before = sum(counts().values())
-            self.executor.spin_until_future_complete(never, timeout_sec=QUIET_S)
+        while not self.abort.done() and time.monotonic() < deadline:
+            total = sum(recorder.counts.values())  # type: ignore[attr-defined]
+            if total == before:
+                return
+            before = total
+            self.executor.spin_until_future_complete(self.abort, timeout_sec=QUIET_S)
 
     def close(self) -> None:
         """Destroy every node, last started first (the recorder finalizes its bag last)."""
@@ -165,8 +171,11 @@ def main(args: Sequence[str] | None = None) -> int:
     code = 0
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
+        name = signal.Signals(signum).name
         if not container.stop.done():
-            container.stop.set_result(signal.Signals(signum).name)
+            container.stop.set_result(name)
+        elif not container.abort.done():
+            container.abort.set_result(name)
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
