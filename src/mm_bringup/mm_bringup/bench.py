@@ -27,7 +27,9 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -247,8 +249,8 @@ def run_graph(rate_hz: float, duration_s: float, out: Path, *, realtime: bool = 
 class AnalysisTiming:
     """`mm analyze` on one bag. `messages`: all messages of the bag; `bag_bytes`: its size [B].
 
-    `total_s`, `total_cpu_s`: wall and CPU time of :func:`mm_bringup.run.analyse_bag` [s], figures
-    included. Then its two paths, each run again on its own [s, wall]: `metrics_s` loads the bag and
+    `total_s`, `total_cpu_s`: wall and CPU time (figure workers included) of
+    :func:`mm_bringup.run.analyse_bag` [s], figures included. Then its two paths, each run again on its own [s, wall]: `metrics_s` loads the bag and
     writes metrics.json and report.md (Lyapunov values included), `figures_s` writes the figures.
     """
 
@@ -261,6 +263,28 @@ class AnalysisTiming:
 
 
 def bench_analysis(bag: Path, out: Path) -> AnalysisTiming:
+    """Time `mm analyze` on `bag` as the command runs it: :func:`time_analysis` in a fresh Python process.
+
+    Not in the bench's own process: that one has imported everything and still holds the native
+    threads of the graph runs' DDS participants, under which the figures' worker processes are not
+    forked (:func:`mm_bringup.run.analyse_bag`)."""
+    code = ("import json, sys; from dataclasses import asdict; from pathlib import Path; "
+            "from mm_bringup.bench import time_analysis; "
+            "print(json.dumps(asdict(time_analysis(Path(sys.argv[1]), Path(sys.argv[2])))))")
+    proc = subprocess.run([sys.executable, "-c", code, str(bag), str(out)], capture_output=True, text=True,
+                          check=False, timeout=600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"timing mm analyze failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    return AnalysisTiming(**json.loads(proc.stdout.strip().splitlines()[-1]))
+
+
+def _cpu_s() -> float:
+    """CPU time [s] of this process and of its waited-for children (the figure workers)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def time_analysis(bag: Path, out: Path) -> AnalysisTiming:
     """Time `mm analyze` (:func:`mm_bringup.run.analyse_bag`) on `bag`, then its metrics and figures paths apart.
 
     The paths are those of ``analyse_bag``: :func:`~mm_bringup.analysis.load_run`, the Lyapunov series
@@ -273,9 +297,9 @@ def bench_analysis(bag: Path, out: Path) -> AnalysisTiming:
     info = bag_info(bag)
     messages = sum(info.counts.values())
     size = sum(p.stat().st_size for p in Path(bag).iterdir() if p.is_file())
-    wall, cpu = time.perf_counter(), time.process_time()
-    analyse_bag(bag, out)  # imports matplotlib (and Pinocchio, if not yet loaded) inside the timing, as `mm analyze`
-    total_s, total_cpu_s = time.perf_counter() - wall, time.process_time() - cpu
+    wall, cpu = time.perf_counter(), _cpu_s()
+    analyse_bag(bag, out)  # imports matplotlib and Pinocchio inside the timing, as `mm analyze`
+    total_s, total_cpu_s = time.perf_counter() - wall, _cpu_s() - cpu
 
     from mm_bringup import analysis
     from mm_bringup.figures import write_figures
