@@ -98,12 +98,9 @@ class Container:
         self.nodes[name] = node
         self.executor.add_node(node)
 
-    def spin_until(self, done: Future, *, timeout_s: float | None = None) -> bool:
-        """Dispatch callbacks until `done` or `stop` completes (or `timeout_s` of wall time); True if `done`."""
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    def spin_until(self, done: Future) -> bool:
+        """Dispatch callbacks until `done` or `stop` completes; True if `done`."""
         while not (done.done() or self.stop.done()):
-            if deadline is not None and time.monotonic() >= deadline:
-                return False
             self.executor.spin_until_future_complete(done, timeout_sec=SLICE_S)
         return done.done()
 
@@ -122,7 +119,7 @@ class Container:
         """Spin until `recorder` holds `ticks` messages of every per-tick topic of the hosted graph."""
         controller = (Controller.COMPUTED_TORQUE if "computed_torque_controller" in self.nodes
                       else Controller.DECENTRALIZED)
-        realtime = getattr(self.nodes["bridge"], "cfg").mode.value == "realtime"
+        realtime = self.nodes["bridge"].cfg.mode.value == "realtime"  # type: ignore[attr-defined]
         expected = per_tick_topics(controller, realtime=realtime)
         deadline = time.monotonic() + DRAIN_TIMEOUT_S
         while not self.stop.done() and time.monotonic() < deadline:
