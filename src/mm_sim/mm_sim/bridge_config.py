@@ -61,7 +61,9 @@ PARAMETERS: dict[str, Spec] = {
     "wait_for_graph": Spec("before the first tick, wait until both effort topics have a publisher and "
                            "joint_states and odom have a subscriber"),
     "wait_for_recorder": Spec("with wait_for_graph: also wait until both ground-truth topics (whose only subscriber "
-                              "is the recorder) have a subscriber, so a recorded run starts with its first tick"),
+                              "is the recorder) have a subscriber and the recorder's /diagnostics report its "
+                              "subscriptions matched with every publisher in the graph, so a recorded run starts "
+                              "with its first tick"),
     "diagnostics_period_ticks": Spec("publish /diagnostics every this many ticks [-]", 1, 1e9),
     "publish_robot_description": Spec("publish the URDF on robot_description_topic (transient local)"),
     "joint_states_topic": Spec("sensor_msgs/JointState out: wheels (encoders) and arm (servos)"),

@@ -38,6 +38,8 @@ from mm_sim.rate import control_rate_warning
 from mm_sim.sim import Simulator, make_plant
 
 WHEEL, ARM = "wheel", "arm"
+#: The recorder's node name, and the prefix of its per-topic matched-publisher counts in /diagnostics.
+RECORDER, MATCHED = "recorder", "matched_publishers:"
 #: Wall-clock seconds of one EventsExecutor spin slice (rclpy 7.1.6 needs a timeout, see main()).
 SPIN_SLICE_S = 3600.0
 
@@ -118,6 +120,12 @@ class Bridge(Node):
         self._deadline = 0.0
         self._started = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        #: With wait_for_recorder: the recorder's matched-publisher count per topic (its last /diagnostics).
+        self._recorder_matches: dict[str, str] | None = None
+        if cfg.wait_for_recorder:
+            self._recorder_status_sub = self.create_subscription(
+                conv.DiagnosticArray, cfg.diagnostics_topic, self._on_recorder_status,
+                QoSProfile(depth=topics.DIAGNOSTICS.depth, reliability=ReliabilityPolicy.RELIABLE))
         self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
         self._watch_timer = None
         self._rt_timer = None
@@ -133,13 +141,37 @@ class Bridge(Node):
         return (self.count_publishers(c.wheel_effort_topic) > 0 and self.count_publishers(c.arm_effort_topic) > 0
                 and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0
                 and (not c.wait_for_recorder or (self.pub_truth.get_subscription_count() > 0
-                                                 and self.pub_truth_joints.get_subscription_count() > 0)))
+                                                 and self.pub_truth_joints.get_subscription_count() > 0
+                                                 and self._recorder_matched())))
+
+    def _on_recorder_status(self, msg: conv.DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == RECORDER:
+                self._recorder_matches = {kv.key[len(MATCHED):]: kv.value for kv in status.values
+                                          if kv.key.startswith(MATCHED)}
+
+    def _recorder_matched(self) -> bool:
+        """Whether the recorder's last /diagnostics reports, for every topic it records that has publishers in
+        the graph, a subscription matched with all of them. Discovery is asymmetric: a writer that sees the
+        recorder's reader does not mean the reader has matched the writer, and a reader matched after more
+        than a writer's transient-local depth of ticks loses the first ones (/diagnostics and the URDF, which
+        are not per tick, are not waited for)."""
+        if self._recorder_matches is None:
+            return False
+        for topic, matched in self._recorder_matches.items():
+            if topic in (self.cfg.diagnostics_topic, self.cfg.robot_description_topic):
+                continue
+            if not matched.isdigit() or int(matched) < self.count_publishers(topic):
+                return False
+        return True
 
     def _try_start(self) -> None:
         if self._started or (self.cfg.wait_for_graph and not self._graph_ready()):
             return
         self._started = True
         self._start_timer.cancel()
+        if self.cfg.wait_for_recorder:  # only the start waits for the recorder's reports
+            self.destroy_subscription(self._recorder_status_sub)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.cfg.mode is Mode.LOCKSTEP:
             period = min(0.01, self.cfg.lockstep_timeout_s / 4.0)
