@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +35,7 @@ from mm_control.platform import PlatformController
 from mm_control.trajectory import ArmReference, PlatformReference, Trajectory, load_trajectory
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
-from mm_sim.config import load_preset
+from mm_sim.config import load_hardware_file, load_preset
 from mm_sim.plant import PlantKind
 from mm_sim.sim import Simulator, make_plant
 
@@ -73,13 +74,15 @@ class InProcessLoop:
     """The `mm run` closed loop without DDS (see the module docstring).
 
     `control_rate_hz` [Hz], `physics_rate_hz` [Hz]: as the bridge's parameters. `hardware`: preset
-    name. `plant`: ``pybullet`` or ``model``. `trajectory`: name or file. `seed`: radio generator.
+    name or a hardware YAML file (as ``mm run --hardware``). `gains_file`: a gains file (as ``mm run --gains``;
+    None: the paper's). `plant`: ``pybullet`` or ``model``. `trajectory`: name or file. `seed`: radio generator.
     `controller`: ``decentralized`` or ``computed_torque``. `record`: keep every tick's commands.
     """
 
     control_rate_hz: float = 500.0
     physics_rate_hz: float = 2000.0
     hardware: str = "paper"
+    gains_file: str | None = None
     plant: str = "pybullet"
     trajectory: str = "paper"
     seed: int = 0
@@ -90,14 +93,15 @@ class InProcessLoop:
     records: list[TickRecord] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        hw = load_preset(self.hardware)
+        is_file = Path(self.hardware).suffix in (".yaml", ".yml")
+        hw = load_hardware_file(self.hardware) if is_file else load_preset(self.hardware)
         self.control_dt = 1.0 / float(self.control_rate_hz)
         self.sim = Simulator(make_plant(PlantKind(self.plant), hw, physics_dt=1.0 / float(self.physics_rate_hz)), hw,
                              control_dt=self.control_dt, seed=self.seed, watchdog_timeout_s=self.watchdog_timeout_s)
         self.traj: Trajectory = load_trajectory(self.trajectory, params=PAPER)
         q0, _nu0 = self.traj.initial_state()
         self.sim.reset(np.array([float(v) for v in q0]))
-        gains: Gains = load_gains()
+        gains: Gains = load_gains(self.gains_file)
         self.gains = gains
         self.platform = PlatformController(Model(PAPER, armature=self.armature), kinematic=gains.kinematic,
                                            platform=gains.platform, arm=gains.arm)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from mm_bringup.bench import Row, bench_inprocess, bench_laws, bench_physics, format_rows, machine
 from mm_bringup.inprocess import InProcessLoop
 
@@ -40,3 +42,18 @@ def test_in_process_loop_is_repeatable() -> None:
             loop.close()
         runs.append([(r.tau_wheels.tolist(), r.tau_arm.tolist()) for r in loop.records])
     assert runs[0] == runs[1] and len(runs[0]) == 20
+
+
+def test_in_process_loop_takes_a_hardware_file_and_a_gains_file(tmp_path) -> None:  # noqa: ANN001
+    from mm_control.gains import default_gains_path
+
+    hardware = tmp_path / "hw.yaml"
+    hardware.write_text("extends: ideal\nlink: {command_latency_ticks: 3}\n", encoding="utf-8")
+    retuned = default_gains_path().with_name("gains_latency_30ms.yaml")
+    loop = InProcessLoop(hardware=str(hardware), gains_file=str(retuned))
+    try:
+        loop.run(5)
+        assert loop.sim.hardware.link.command_latency_ticks == 3
+        assert list(np.diag(loop.gains.arm.K)) == [12.0, 12.0, 12.0]
+    finally:
+        loop.close()
