@@ -12,7 +12,7 @@ the drawn line covers the same pixels while the legend placement and the rendere
 the points.
 
 Each figure is one function of the run (:func:`figure_functions`); :func:`write_figures` draws them
-in worker processes forked after matplotlib is imported, one per idle core, or one after the other.
+in worker processes forked after matplotlib is imported, one per core, or one after the other.
 """
 
 from __future__ import annotations
@@ -255,18 +255,18 @@ def figure_functions(controller: str, *, lyapunov: dict[str, np.ndarray] | None 
 
 
 def default_workers(figures: int) -> int:
-    """Worker processes for `figures` figures: one per core not busy with other work, at most one per figure.
+    """Worker processes for `figures` figures: one per core this process may run on, at most one per figure.
 
-    The busy cores are the 1-minute load average less this process. Workers on cores that other work
-    holds only slow the figures down: on the 2-core machine with a soak test holding one core, two
-    workers drew a 40 s run's figures in 1.4 s against 1.0 s in process.
+    Not fewer on a busy machine: the 1-minute load average lags by minutes and counts this machine's own
+    earlier work (after `mm bench`'s graph runs it chose one worker on an idle machine, where two drew a
+    40 s run's analysis in 2.1-2.5 s against 2.7 s in process). With another job holding a core, two
+    workers were slower (1.4 s against 1.0 s for the figures): pass ``workers=1`` there.
     """
-    cpus = os.cpu_count() or 1
     try:
-        others = max(0.0, os.getloadavg()[0] - 1.0)
-    except OSError:  # no load average on this platform
-        others = 0.0
-    return max(1, min(figures, cpus, int(cpus - others + 0.5)))
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # no affinity on this platform
+        cpus = os.cpu_count() or 1
+    return max(1, min(figures, cpus))
 
 
 class FigureError(RuntimeError):
@@ -292,7 +292,7 @@ def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s:
     """Write the figures into `out_dir`; return their paths (in the order of :func:`figure_functions`).
 
     The figures are independent: they are drawn by `workers` processes (default:
-    :func:`default_workers`, one per idle core) forked from this one, so that they inherit
+    :func:`default_workers`, one per core) forked from this one, so that they inherit
     matplotlib, already imported with its font caches, and the run's arrays; a worker sends back
     only the path. ``workers=1``, or a platform without ``fork``, draws them one after the other in
     this process; the files are the same either way. A figure that fails raises

@@ -344,7 +344,7 @@ def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = No
                 figure_workers: int | None = None) -> dict[str, Any]:
     """metrics.json, report.md and figures/ for the bag in `bag_dir`, written into `out`.
 
-    The figures are drawn by `figure_workers` forked processes (None: one per idle core; 1: in
+    The figures are drawn by `figure_workers` forked processes (None: one per core; 1: in
     this process), see :func:`mm_bringup.figures.write_figures`.
     """
     from mm_bringup.figures import write_figures  # noqa: PLC0415 - matplotlib only when asked

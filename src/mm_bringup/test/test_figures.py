@@ -124,15 +124,12 @@ def test_one_worker_draws_in_process_and_raises_the_error_itself(tmp_path: Path,
         write_figures(_run(), tmp_path, controller="decentralized", arm_window_s=(3.0, 6.0), workers=1)
 
 
-@pytest.mark.parametrize(("cpus", "load", "figures_", "workers"), [
-    (2, 0.3, 7, 2),  # a quiet machine: both cores
-    (2, 1.0, 7, 2),  # the load is this process
-    (2, 2.1, 7, 1),  # another job holds a core: in process
-    (8, 1.0, 5, 5),  # at most one per figure
-    (4, 9.0, 7, 1),  # overloaded: still one
+@pytest.mark.parametrize(("cpus", "figures_", "workers"), [
+    (2, 7, 2),  # both cores
+    (8, 5, 5),  # at most one per figure
+    (1, 7, 1),  # one core: in process
 ])
-def test_default_workers_count_the_idle_cores(monkeypatch: pytest.MonkeyPatch, cpus: int, load: float,
-                                              figures_: int, workers: int) -> None:
-    monkeypatch.setattr(os, "cpu_count", lambda: cpus)
-    monkeypatch.setattr(os, "getloadavg", lambda: (load, load, load))
+def test_default_workers_one_per_core_and_figure(monkeypatch: pytest.MonkeyPatch, cpus: int, figures_: int,
+                                                 workers: int) -> None:
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: set(range(cpus)))
     assert figures.default_workers(figures_) == workers
