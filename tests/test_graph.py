@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -20,6 +22,7 @@ from rosbags.highlevel import AnyReader
 
 from mm_bringup.bag import bag_info
 from mm_bringup.graph import Controller, per_tick_topics
+from mm_bringup.processes import run_processes
 from mm_bringup.run import RunOptions, analyse_bag, execute, main_run, prepare
 from mm_description import topics as T
 
@@ -133,3 +136,29 @@ def test_a_bad_configuration_exits_2_before_starting_any_node(tmp_path: Path, ca
     err = capsys.readouterr().err
     assert "bad.yaml" in err and "duration" in err
     assert not (tmp_path / "never").exists()
+
+
+def test_sigterm_to_mm_run_stops_every_node_it_started(tmp_path: Path) -> None:
+    """A terminated `mm run` (SIGTERM, as a CI runner or a process manager sends) leaves no node behind."""
+    out = tmp_path / "terminated"
+    mm = Path(sys.executable).with_name("mm")
+    proc = subprocess.Popen([str(mm), "run", "--duration", "30", "--hardware", "ideal", "--out", str(out),
+                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        def running() -> bool:  # every node up, the recorder writing
+            return len(run_processes(out / "params.yaml")) == 5 and (out / "bag" / "bag_0.mcap").exists()
+
+        while not running() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert running(), "the graph never started"
+        time.sleep(2.0)  # a few ticks into the run
+        proc.send_signal(signal.SIGTERM)
+        text, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, text
+    assert "interrupted" in text, text
+    assert run_processes(out / "params.yaml") == {}
+    assert bag_info(out / "bag").counts.get(T.CLOCK.name, 0) > 0  # finalized, or recovered, and readable

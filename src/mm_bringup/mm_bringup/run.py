@@ -312,9 +312,13 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
     if run.options.analyse:
         # Figures in this process: it ran the supervisor's DDS participant, whose native threads make
         # forking figure workers (mm_bringup.figures) a risk; `mm analyze` in a fresh process forks them.
-        result.metrics = analyse_bag(bag_dir, run.out, info=run.info, figure_workers=1)
-        result.metrics["wall_s"] = result.wall_s
-        analysis.write_metrics(result.metrics, run.out / "metrics.json")
+        try:
+            result.metrics = analyse_bag(bag_dir, run.out, info=run.info, figure_workers=1)
+        except analysis.AnalysisError as exc:  # e.g. a run interrupted before its first tick: nothing to analyse
+            failures.append(f"the bag could not be analysed: {exc}")
+        else:
+            result.metrics["wall_s"] = result.wall_s
+            analysis.write_metrics(result.metrics, run.out / "metrics.json")
     # Checked with or without analysis: a bag missing ticks must never pass as a clean run.
     failures.extend(check_counts(bag_dir, run.options.controller, realtime=run.options.realtime))
     return result

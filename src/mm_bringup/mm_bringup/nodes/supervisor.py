@@ -15,6 +15,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from mm_bringup.graph import Endpoint
 from mm_description import topics as T
@@ -24,9 +25,10 @@ class Supervisor:
     """A node in the calling process plus its executor; call :meth:`close` when done."""
 
     def __init__(self, *, name: str = "mm_supervisor", domain_id: int | None = None) -> None:
-        """`domain_id`: the run's ROS domain (default: ROS_DOMAIN_ID, as rclpy reads it)."""
+        """`domain_id`: the run's ROS domain (default: ROS_DOMAIN_ID, as rclpy reads it). Signals stay
+        Python's (no rclpy handlers): Ctrl-C reaches `mm run` as KeyboardInterrupt, which stops the nodes."""
         if not rclpy.ok():
-            rclpy.init(args=None, domain_id=domain_id)
+            rclpy.init(args=None, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node(name)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
