@@ -3,7 +3,7 @@
 The policy (mm_bringup.run, "death policy"): any node's death ends the run with status 1 and a
 message naming the node, its exit code and the tail of its log; no other process may hang (each
 exits 0 on the SIGINT that ends the run). When a controller or the trajectory generator dies, the
-run goes on for the bridge's ``lockstep_timeout_s`` + DEATH_GRACE_S of wall time, so the bag shows
+run goes on for twice the bridge's ``lockstep_timeout_s`` + DEATH_GRACE_S of wall time, so the bag shows
 the bridge's watchdog zeroing the missing torques on the first tick without a command; a dead
 bridge stops the run at once. The killed recorder (its bag recovered up to the last complete chunk)
 is tested in tests/test_graph.py.

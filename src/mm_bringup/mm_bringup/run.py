@@ -12,7 +12,7 @@
    all the same.
    Death policy: any node's death ends the run (status 1). When a controller or the trajectory
    generator dies while the bridge and the recorder live, the run goes on for a grace period of
-   ``lockstep_timeout_s`` (realtime: ``watchdog_timeout_s``) + :data:`DEATH_GRACE_S` of wall time,
+   twice ``lockstep_timeout_s`` (realtime: ``watchdog_timeout_s``) + :data:`DEATH_GRACE_S` of wall time,
    so that the bag shows the bridge's watchdog zeroing the missing torques; then it stops. A dead
    bridge or recorder stops the run at once. Each wait is bounded: no dead node makes a run hang.
 5. Analyse the bag: ``metrics.json``, ``report.md``, ``figures/``; check that every per-tick topic
@@ -325,12 +325,13 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
 
 
 def _death_grace_s(run: PreparedRun) -> float:
-    """Wall time [s] the run goes on after a controller's death: the bridge's timeout + DEATH_GRACE_S."""
+    """Wall time [s] the run goes on after a controller's death: two of the bridge's timeouts (the tick the dead
+    node missed applies its last command, the next one zero torque) + DEATH_GRACE_S."""
     from mm_sim.bridge_config import BridgeConfig  # noqa: PLC0415
 
     bridge = run.node_parameters.get("bridge", {})
     key = "watchdog_timeout_s" if run.options.realtime else "lockstep_timeout_s"
-    return float(bridge.get(key, getattr(BridgeConfig(), key))) + DEATH_GRACE_S
+    return 2.0 * float(bridge.get(key, getattr(BridgeConfig(), key))) + DEATH_GRACE_S
 
 
 def check_counts(bag_dir: Path, controller: Controller, *, realtime: bool = False) -> list[str]:
