@@ -48,6 +48,16 @@ def kill_when_running(name: str, out: Path, *, bag_bytes: int = 300_000) -> thre
     return thread
 
 
+def _run_and_kill(victim: str, options: RunOptions, capsys: pytest.CaptureFixture[str]) -> tuple[int, float, str]:
+    """`mm run` with `options` while `victim` is SIGKILLed once it runs: (exit code, wall time [s], its output)."""
+    killer = kill_when_running(victim, options.out)  # type: ignore[arg-type]
+    start = time.monotonic()
+    code = main_run(options)
+    wall = time.monotonic() - start
+    killer.join(timeout=5)
+    return code, wall, capsys.readouterr().out
+
+
 def _efforts(bag: Path) -> tuple[dict[int, list[float]], dict[str, list[int]]]:
     """(applied effort [N m] by stamp from /ground_truth/joint_states, command stamps by effort topic)."""
     applied: dict[int, list[float]] = {}
@@ -81,12 +91,7 @@ def test_a_killed_controller_ends_the_run_after_the_watchdog_zeroed_its_torques(
     out = tmp_path / victim
     options = RunOptions(controller=controller, duration_s=6.0, out=out, progress=False,
                          hardware="ideal", analyse=False)
-    killer = kill_when_running(victim, out)
-    start = time.monotonic()
-    code = main_run(options)
-    wall = time.monotonic() - start
-    killer.join(timeout=5)
-    text = capsys.readouterr().out
+    code, wall, text = _run_and_kill(victim, options, capsys)
     assert code == 1
     assert f"FAILED: node {victim} died with exit code -9" in text, text
     assert wall < NO_HANG_S
@@ -121,12 +126,7 @@ def test_a_killed_bridge_ends_the_run_at_once_and_the_bag_is_still_analysed(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "bridge"
     options = RunOptions(duration_s=6.0, out=out, progress=False, hardware="ideal")
-    killer = kill_when_running("bridge", out)
-    start = time.monotonic()
-    code = main_run(options)
-    wall = time.monotonic() - start
-    killer.join(timeout=5)
-    text = capsys.readouterr().out
+    code, wall, text = _run_and_kill("bridge", options, capsys)
     assert code == 1
     assert "FAILED: node bridge died with exit code -9" in text, text
     assert json_exit_codes(text) == {}
