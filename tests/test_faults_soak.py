@@ -89,5 +89,7 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
         growth = max(series[len(series) // 3:]) - warm
         report[name] = (warm, growth)
     print("RSS after warm-up [kB] and growth [kB]:", report)
+    for name, series in samples.items():  # the curve, about 12 points a process: flat, steps or a slope
+        print(f"RSS of {name} [kB], every {SAMPLE_S * max(1, len(series) // 12):g} s:", series[::max(1, len(series) // 12)])
     for name, (_warm, growth) in report.items():
         assert growth <= GROWTH_BOUND_KB, (name, report)

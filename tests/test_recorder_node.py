@@ -334,11 +334,14 @@ def test_recorder_records_exact_bytes_and_finalizes_on_signal(
     assert status_times == sorted(status_times)
 
 
-def test_recorder_killed_with_sigkill_is_recovered(ros: Ros, tmp_path: Path) -> None:
+@pytest.mark.parametrize("split", [False, True], ids=["one_file", "split"])
+def test_recorder_killed_with_sigkill_is_recovered(ros: Ros, tmp_path: Path, split: bool) -> None:
     bag = tmp_path / "killed"
     probe = Probe(ros)
     probe.publish_description()
-    recorder = _start_recorder(ros, bag, "-p", "topics.diagnostics:=''")
+    # 60 ticks of 1 ms sim time; split: files of at most 15 ms of log time, finalized as they are left.
+    recorder = _start_recorder(ros, bag, "-p", "topics.diagnostics:=''",
+                               "-p", f"max_bagfile_duration:={0.015 if split else 0.0}")
     probe.wait_matched()
     probe.publish_steps(60)
     ros.wait_for(
@@ -353,6 +356,7 @@ def test_recorder_killed_with_sigkill_is_recovered(ros: Ros, tmp_path: Path) -> 
         bag_info(bag)
     report = recover(bag)
     assert not report.was_complete
+    assert len(report.files) >= 4 if split else len(report.files) == 1
     assert report.message_count == sum(probe.expected_counts().values())
     assert {k: v for k, v in report.counts.items() if v} == probe.expected_counts()
     _check_bag_holds_exactly(bag, probe)
@@ -430,8 +434,9 @@ def test_replay_republishes_the_bag_in_order_with_clock(ros: Ros, tmp_path: Path
         (["-p", "topics.clock:=''"], "topics.clock"),
         (["-p", "topics.odom:=/joint_states"], "topics.odom"),
         (["-p", "compression:=rar"], "compression"),
+        (["-p", "max_bagfile_duration:=-1.0"], "max_bagfile_duration"),
     ],
-    ids=["chunk_size", "no_clock", "duplicate_name", "compression"],
+    ids=["chunk_size", "no_clock", "duplicate_name", "compression", "max_bagfile_duration"],
 )
 def test_recorder_refuses_invalid_parameters_at_start(
     ros: Ros, tmp_path: Path, arguments: list[str], message: str

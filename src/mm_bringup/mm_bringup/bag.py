@@ -1,7 +1,8 @@
 """rosbag2-compatible MCAP bags: write, read, summarize and recover them, without ROS.
 
-A bag is a rosbag2 directory ``DIR/`` holding ``DIR/<name>_0.mcap`` and ``DIR/metadata.yaml``
-(rosbag2 metadata version 8), as DESIGN.md §3 "Recording" and §5 describe, so that ``ros2 bag``,
+A bag is a rosbag2 directory ``DIR/`` holding ``DIR/<name>_0.mcap`` (and ``<name>_1.mcap``, ...
+once it splits, as rosbag2's ``max_bagfile_size`` and ``max_bagfile_duration`` split) and
+``DIR/metadata.yaml`` (rosbag2 metadata version 8), as DESIGN.md §3 "Recording" and §5 describe, so that ``ros2 bag``,
 Foxglove and the ``rosbags`` library open it:
 
 - MCAP profile ``ros2``; one schema per message type, named ``pkg/msg/Type``, encoding
@@ -25,7 +26,9 @@ This module imports no ROS package: message definitions and type hashes are read
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
+import math
 import os
 import re
 import shutil
@@ -433,6 +436,79 @@ class _TopicEntry:
     message_count: int = 0
 
 
+@dataclass
+class _FileEntry:
+    """One MCAP file of a bag: its name in the bag directory, the log times of its first and last
+    message [ns] (None while it has none) and its message count."""
+
+    path: str
+    start_ns: int | None = None
+    end_ns: int | None = None
+    message_count: int = 0
+
+    def add(self, log_time_ns: int) -> None:
+        self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
+        self.end_ns = log_time_ns if self.end_ns is None else max(self.end_ns, log_time_ns)
+        self.message_count += 1
+
+
+def _file_name(stem: str, index: int) -> str:
+    """rosbag2's name of the bag's file number `index`: ``<stem>_<index>.mcap``."""
+    return f"{stem}_{index}.mcap"
+
+
+def _bagfile_information(topics: Iterable[_TopicEntry], files: Sequence[_FileEntry], ros_distro: str) -> dict[str, object]:
+    """The ``rosbag2_bagfile_information`` mapping of rosbag2 metadata version 8 for a bag of `files`."""
+    starts = [f.start_ns for f in files if f.start_ns is not None]
+    ends = [f.end_ns for f in files if f.end_ns is not None]
+    start = min(starts) if starts else 0
+    duration = max(ends) - start if ends else 0
+
+    def times(first: int | None, last: int | None) -> dict[str, object]:
+        return {"starting_time": {"nanoseconds_since_epoch": first or 0},
+                "duration": {"nanoseconds": 0 if first is None or last is None else last - first}}
+
+    return {
+        "version": METADATA_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(f.message_count for f in files),
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": entry.name,
+                    "type": entry.type,
+                    "serialization_format": entry.serialization_format,
+                    "offered_qos_profiles": entry.offered_qos_profiles,
+                    "type_description_hash": entry.type_description_hash,
+                },
+                "message_count": entry.message_count,
+            }
+            for entry in topics
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f.path for f in files],
+        "files": [
+            {"path": f.path, **times(f.start_ns, f.end_ns), "message_count": f.message_count} for f in files
+        ],
+        "custom_data": {},
+        "ros_distro": ros_distro,
+    }
+
+
+def _write_metadata(bag_dir: Path, info: dict[str, object]) -> None:
+    """Write ``bag_dir/metadata.yaml`` holding `info` (atomically: a temporary file, then a rename)."""
+    text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False, default_flow_style=False)
+    tmp = bag_dir / "metadata.yaml.tmp"
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(bag_dir / "metadata.yaml")
+    except OSError as exc:
+        raise BagError(f"cannot write {bag_dir / 'metadata.yaml'}: {exc}") from exc
+
+
 Compression = Literal["zstd", "lz4", "none"]
 _COMPRESSION: dict[str, CompressionType] = {
     "zstd": CompressionType.ZSTD,
@@ -442,7 +518,8 @@ _COMPRESSION: dict[str, CompressionType] = {
 
 
 class BagWriter:
-    """Writes one rosbag2 directory: ``path/<name>_0.mcap`` and, on :meth:`close`, ``metadata.yaml``.
+    """Writes one rosbag2 directory: ``path/<name>_0.mcap`` (then ``_1``, ... when it splits) and, on
+    :meth:`close`, ``metadata.yaml``.
 
     Use it as a context manager (``with BagWriter(path) as bag: bag.write(...)``); leaving the
     block, also by an exception, finalizes the bag. Not thread-safe: call it from one thread.
@@ -453,6 +530,13 @@ class BagWriter:
     `flush_period`: a chunk is also closed at the first :meth:`write` or :meth:`flush` at least
     this long after the previous one [s, wall clock]; with a periodic :meth:`flush` this bounds
     what a SIGKILL loses to about `flush_period`.
+    `max_bagfile_size` [B] and `max_bagfile_duration` [s of log time]: rosbag2's splitting (its
+    storage options of those names; 0 = never). Before a message that would take the current file
+    to `max_bagfile_size` bytes, or to more than `max_bagfile_duration` after its first message,
+    the file is finalized (summary and ``rosbag2`` metadata record: every file opens alone) and
+    the next one, holding every schema and channel again, is started. Splitting is what bounds the
+    writer's memory: the MCAP writer keeps an index of about 1 kB per closed chunk until its file
+    is finalized, and with the flush period a chunk closes about every `flush_period` of wall time.
     `compression`: chunk compression. `ros_distro`: written into the metadata.
     `clock`: monotonic wall clock [s], replaceable for tests.
     """
@@ -464,6 +548,8 @@ class BagWriter:
         name: str | None = None,
         chunk_size: int = 256 * 1024,
         flush_period: float = 1.0,
+        max_bagfile_size: int = 0,
+        max_bagfile_duration: float = 0.0,
         compression: Compression = "zstd",
         overwrite: bool = False,
         ros_distro: str = ROS_DISTRO,
@@ -473,6 +559,12 @@ class BagWriter:
             raise BagUsageError(f"chunk_size = {chunk_size!r} is invalid; allowed: > 0 bytes")
         if not flush_period > 0:
             raise BagUsageError(f"flush_period = {flush_period!r} is invalid; allowed: > 0 s")
+        if isinstance(max_bagfile_size, bool) or not isinstance(max_bagfile_size, int) or max_bagfile_size < 0:
+            raise BagUsageError(f"max_bagfile_size = {max_bagfile_size!r} is invalid; allowed: an integer >= 0 bytes "
+                                "(0: no splitting)")
+        if not (math.isfinite(max_bagfile_duration) and max_bagfile_duration >= 0):
+            raise BagUsageError(f"max_bagfile_duration = {max_bagfile_duration!r} is invalid; allowed: a finite "
+                                "number >= 0 s (0: no splitting)")
         if compression not in _COMPRESSION:
             raise BagUsageError(f"compression = {compression!r} is invalid; allowed: {sorted(_COMPRESSION)}")
         self._path = Path(path)
@@ -492,29 +584,24 @@ class BagWriter:
                         child.unlink()
         try:
             self._path.mkdir(parents=True, exist_ok=True)
-            self._file: IO[bytes] = open(self._path / f"{self._name}{_MCAP_SUFFIX}", "xb")  # noqa: SIM115
         except OSError as exc:
             raise BagError(f"cannot create bag {self._path}: {exc}") from exc
         self._chunk_size = chunk_size
         self._flush_period = flush_period
+        self._max_file_size = max_bagfile_size
+        self._max_file_duration_ns = round(max_bagfile_duration * 1e9)
+        self._compression = _COMPRESSION[compression]
         self._ros_distro = ros_distro
         self._clock = clock
-        self._mcap = _McapWriter(
-            self._file,
-            chunk_size=2**62,  # chunks are closed here, by size and time, never by the library
-            compression=_COMPRESSION[compression],
-        )
-        self._mcap.start(profile=PROFILE, library=LIBRARY)
-        self._file.flush()
-        self._schemas: dict[str, int] = {}
+        self._schema_texts: dict[str, bytes] = {}
         self._topics: dict[str, _TopicEntry] = {}
+        self._files: list[_FileEntry] = []
         self._pending_bytes = 0
         self._last_flush = clock()
-        self._start_ns: int | None = None
-        self._end_ns: int | None = None
         self._message_count = 0
         self._flushed_count = 0
         self._closed = False
+        self._open_file()
 
     # ------------------------------------------------------------------ properties
 
@@ -525,8 +612,13 @@ class BagWriter:
 
     @property
     def mcap_path(self) -> Path:
-        """The MCAP file inside the bag directory."""
-        return self._path / f"{self._name}{_MCAP_SUFFIX}"
+        """The MCAP file being written (the last one, once closed)."""
+        return self._path / self._files[-1].path
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        """Every MCAP file of the bag so far, in order."""
+        return tuple(self._path / f.path for f in self._files)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -578,29 +670,20 @@ class BagWriter:
         if not topic.startswith("/"):
             raise BagUsageError(f"topic = {topic!r} is invalid; allowed: an absolute name starting with '/'")
         _split_type(type_name)
-        schema_id = self._schemas.get(type_name)
-        if schema_id is None:
+        if type_name not in self._schema_texts:
             text = message_definition(type_name) if message_definition_text is None else message_definition_text
-            schema_id = self._mcap.register_schema(name=type_name, encoding="ros2msg", data=text.encode("utf-8"))
-            self._schemas[type_name] = schema_id
-        qos_text = (
-            offered_qos_profiles if isinstance(offered_qos_profiles, str) else dump_offered_qos(offered_qos_profiles)
-        )
-        digest = type_description_hash(type_name) if type_hash is None else type_hash
-        channel_id = self._mcap.register_channel(
-            topic=topic,
-            message_encoding=serialization_format,
-            schema_id=schema_id,
-            metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest},
-        )
-        self._topics[topic] = _TopicEntry(
+            self._schema_texts[type_name] = text.encode("utf-8")
+        entry = _TopicEntry(
             name=topic,
             type=type_name,
-            channel_id=channel_id,
-            offered_qos_profiles=qos_text,
-            type_description_hash=digest,
+            channel_id=-1,
+            offered_qos_profiles=(offered_qos_profiles if isinstance(offered_qos_profiles, str)
+                                  else dump_offered_qos(offered_qos_profiles)),
+            type_description_hash=type_description_hash(type_name) if type_hash is None else type_hash,
             serialization_format=serialization_format,
         )
+        self._register(entry)
+        self._topics[topic] = entry
 
     def write(
         self,
@@ -631,6 +714,9 @@ class BagWriter:
         elif entry.type != type_name:
             raise BagUsageError(f"topic {topic} is registered with type {entry.type}, not {type_name}")
         payload = bytes(data)
+        size = len(payload) + 31 + 16  # message record head, and its entry in the chunk's message index
+        if self._must_split(log_time_ns, size):
+            self._split()
         self._mcap.add_message(
             channel_id=entry.channel_id,
             log_time=log_time_ns,
@@ -639,9 +725,8 @@ class BagWriter:
         )
         entry.message_count += 1
         self._message_count += 1
-        self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns, log_time_ns)
-        self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
-        self._pending_bytes += len(payload) + 31  # message record overhead
+        self._files[-1].add(log_time_ns)
+        self._pending_bytes += size
         if self._pending_bytes >= self._chunk_size or self._clock() - self._last_flush >= self._flush_period:
             self.flush()
 
@@ -671,24 +756,7 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        try:
-            self._mcap.flush()
-            info = self._bagfile_information()
-            serialized = yaml.safe_dump(info, sort_keys=False, default_flow_style=False)
-            self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized, "ROS_DISTRO": self._ros_distro})
-            self._mcap.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._flushed_count = self._message_count
-        finally:
-            self._file.close()
-        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False, default_flow_style=False)
-        tmp = self._path / "metadata.yaml.tmp"
-        try:
-            tmp.write_text(text, encoding="utf-8")
-            tmp.replace(self._path / "metadata.yaml")
-        except OSError as exc:
-            raise BagError(f"cannot write {self._path / 'metadata.yaml'}: {exc}") from exc
+        _write_metadata(self._path, self._finish_file())
 
     def __enter__(self) -> BagWriter:
         return self
@@ -707,44 +775,70 @@ class BagWriter:
         if self._closed:
             raise BagUsageError(f"bag {self._path} is closed")
 
-    def _bagfile_information(self) -> dict[str, object]:
-        """The ``rosbag2_bagfile_information`` mapping of rosbag2 metadata version 8."""
-        start = self._start_ns if self._start_ns is not None else 0
-        duration = (self._end_ns - start) if self._end_ns is not None else 0
-        file_name = self.mcap_path.name
-        return {
-            "version": METADATA_VERSION,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": self._message_count,
-            "topics_with_message_count": [
-                {
-                    "topic_metadata": {
-                        "name": entry.name,
-                        "type": entry.type,
-                        "serialization_format": entry.serialization_format,
-                        "offered_qos_profiles": entry.offered_qos_profiles,
-                        "type_description_hash": entry.type_description_hash,
-                    },
-                    "message_count": entry.message_count,
-                }
-                for entry in self._topics.values()
-            ],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [file_name],
-            "files": [
-                {
-                    "path": file_name,
-                    "starting_time": {"nanoseconds_since_epoch": start},
-                    "duration": {"nanoseconds": duration},
-                    "message_count": self._message_count,
-                }
-            ],
-            "custom_data": {},
-            "ros_distro": self._ros_distro,
-        }
+    def _open_file(self) -> None:
+        """Start the bag's next MCAP file and register every known schema and channel in it."""
+        entry = _FileEntry(_file_name(self._name, len(self._files)))
+        try:
+            self._file: IO[bytes] = open(self._path / entry.path, "xb")  # noqa: SIM115 - closed by _finish_file
+        except OSError as exc:
+            raise BagError(f"cannot create bag file {self._path / entry.path}: {exc}") from exc
+        self._files.append(entry)
+        self._mcap = _McapWriter(
+            self._file,
+            chunk_size=2**62,  # chunks are closed here, by size and time, never by the library
+            compression=self._compression,
+        )
+        self._mcap.start(profile=PROFILE, library=LIBRARY)
+        self._schemas: dict[str, int] = {}
+        for topic in self._topics.values():
+            self._register(topic)
+        self._file.flush()
+
+    def _register(self, entry: _TopicEntry) -> None:
+        """Write `entry`'s schema (once per file and type) and channel into the current file."""
+        schema_id = self._schemas.get(entry.type)
+        if schema_id is None:
+            schema_id = self._mcap.register_schema(name=entry.type, encoding="ros2msg",
+                                                   data=self._schema_texts[entry.type])
+            self._schemas[entry.type] = schema_id
+        entry.channel_id = self._mcap.register_channel(
+            topic=entry.name,
+            message_encoding=entry.serialization_format,
+            schema_id=schema_id,
+            metadata={"offered_qos_profiles": entry.offered_qos_profiles,
+                      "topic_type_hash": entry.type_description_hash},
+        )
+
+    def _must_split(self, log_time_ns: int, size: int) -> bool:
+        """True if a message of `size` record bytes at `log_time_ns` belongs in a new file."""
+        current = self._files[-1]
+        if current.start_ns is None:
+            return False  # a file holds at least one message
+        if self._max_file_duration_ns and log_time_ns - current.start_ns > self._max_file_duration_ns:
+            return True
+        return bool(self._max_file_size) and self._file.tell() + self._pending_bytes + size >= self._max_file_size
+
+    def _split(self) -> None:
+        self._finish_file()
+        self._pending_bytes = 0
+        self._open_file()
+
+    def _finish_file(self) -> dict[str, object]:
+        """Finalize the current file (last chunk, ``rosbag2`` metadata record, summary, fsync) and return
+        the bag's metadata as of now."""
+        try:
+            self._mcap.flush()
+            info = _bagfile_information(self._topics.values(), self._files, self._ros_distro)
+            serialized = yaml.safe_dump(info, sort_keys=False, default_flow_style=False)
+            self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized, "ROS_DISTRO": self._ros_distro})
+            self._mcap.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._flushed_count = self._message_count
+            self._last_flush = self._clock()
+        finally:
+            self._file.close()
+        return info
 
 
 # ------------------------------------------------------------------------------------- reading
@@ -1020,9 +1114,10 @@ def read_topics(
 class RecoveryReport:
     """What :func:`recover` saved.
 
-    `counts`: messages recovered per topic. `message_count`: their total. `was_complete`: the
+    `counts`: messages recovered per topic. `message_count`: their total. `was_complete`: every
     file already had its footer (nothing was lost). `bytes_discarded`: bytes after the last
-    complete record, dropped [B]. `stop_reason`: why reading stopped early, or None.
+    complete record of each file, dropped [B]. `stop_reason`: why reading stopped early, or None.
+    `files`: the bag's files after recovery, in order.
     """
 
     path: Path
@@ -1031,28 +1126,21 @@ class RecoveryReport:
     was_complete: bool
     bytes_discarded: int
     stop_reason: str | None = field(default=None)
+    files: tuple[Path, ...] = ()
 
 
-def recover(bag_dir: str | os.PathLike[str], *, keep_original: bool = False) -> RecoveryReport:
-    """Rebuild a bag whose writer was killed: a valid MCAP from every complete chunk + metadata.
+class _Rebuilt(NamedTuple):
+    """One file rebuilt by :func:`_rebuild_file`: the writer that wrote the copy (closed), and what was lost."""
 
-    The damaged ``<name>_0.mcap`` (no footer, no summary) is read as a stream; every complete
-    chunk's schemas, channels and messages are rewritten, byte for byte, into a new file that
-    replaces it, and ``metadata.yaml`` is written. A complete bag is rewritten unchanged in
-    content. `keep_original`: keep the damaged file as ``<name>_0.mcap.damaged``.
+    writer: BagWriter
+    was_complete: bool
+    bytes_discarded: int
+    stop_reason: str | None
 
-    Raises :class:`BagError` if `bag_dir` holds no single ``*_0.mcap`` file or its header is
-    unreadable.
-    """
-    path = Path(bag_dir)
-    candidates = sorted(p for p in path.glob(f"*{_MCAP_SUFFIX}") if p.is_file())
-    if len(candidates) != 1:
-        raise BagError(f"{path}: expected exactly one '*{_MCAP_SUFFIX}' file, found {[p.name for p in candidates]}")
-    source = candidates[0]
-    name = source.name[: -len(_MCAP_SUFFIX)]
-    work = path / ".recovering"
-    if work.exists():
-        shutil.rmtree(work)
+
+def _rebuild_file(source: Path, work: Path, name: str) -> _Rebuilt:
+    """Stream `source` and write every schema, channel and message of its complete records into the
+    one-file bag `work` (``work/<name>_0.mcap``). Raises BagError if not even its header is readable."""
     size = source.stat().st_size
     good_end = 0
     was_complete = False
@@ -1102,24 +1190,78 @@ def recover(bag_dir: str | os.PathLike[str], *, keep_original: bool = False) -> 
                     was_complete = True
         if stop_reason is None and not was_complete:
             stop_reason = "end of file before the footer"
-    except BaseException:
+    finally:
         writer.close()
+    if good_end == 0:
+        raise BagError(f"{source}: not an MCAP file or header unreadable ({stop_reason})")
+    return _Rebuilt(writer, was_complete, 0 if was_complete else size - good_end, None if was_complete else stop_reason)
+
+
+def recover(bag_dir: str | os.PathLike[str], *, keep_original: bool = False) -> RecoveryReport:
+    """Rebuild a bag whose writer was killed: valid MCAP files from every complete chunk, and metadata.
+
+    The bag's files ``<name>_0.mcap``, ``<name>_1.mcap``, ... (several once it split; a killed
+    writer leaves the last without footer or summary) are each read as a stream; every complete
+    chunk's schemas, channels and messages are rewritten, byte for byte, into a new file that
+    replaces it, and ``metadata.yaml`` is written for them all. A complete file is rewritten
+    unchanged in content. A last file without even a readable header (the writer was killed as
+    it started it) holds nothing and is removed. `keep_original`: keep each original file as
+    ``<file>.damaged``.
+
+    Raises :class:`BagError` if `bag_dir` holds no single ``*_0.mcap`` file or its header is
+    unreadable.
+    """
+    path = Path(bag_dir)
+    candidates = sorted(p for p in path.glob(f"*{_MCAP_SUFFIX}") if p.is_file())
+    if len(candidates) != 1:
+        raise BagError(f"{path}: expected exactly one '*{_MCAP_SUFFIX}' file, found {[p.name for p in candidates]}")
+    name = candidates[0].name[: -len(_MCAP_SUFFIX)]
+    sources: list[Path] = []
+    while (path / _file_name(name, len(sources))).is_file():
+        sources.append(path / _file_name(name, len(sources)))
+    work = path / ".recovering"
+    if work.exists():
+        shutil.rmtree(work)
+    rebuilt: list[_Rebuilt] = []
+    unreadable: Path | None = None
+    try:
+        for k, source in enumerate(sources):
+            try:
+                rebuilt.append(_rebuild_file(source, work / str(k), name))
+            except BagError:
+                if k == 0 or k < len(sources) - 1:
+                    raise
+                unreadable = source
+                sources.pop()
+    except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
-    writer.close()
-    if good_end == 0:
-        shutil.rmtree(work, ignore_errors=True)
-        raise BagError(f"{source}: not an MCAP file or header unreadable ({stop_reason})")
-    if keep_original:
-        source.replace(source.with_name(source.name + ".damaged"))
-    (work / source.name).replace(source)
-    (work / "metadata.yaml").replace(path / "metadata.yaml")
+    topics: dict[str, _TopicEntry] = {}
+    files: list[_FileEntry] = []
+    for source, result in zip(sources, rebuilt):
+        for entry in result.writer._topics.values():  # noqa: SLF001 - same module
+            total = topics.setdefault(entry.name, dataclasses.replace(entry, message_count=0))
+            total.message_count += entry.message_count
+        files.append(dataclasses.replace(result.writer._files[0], path=source.name))  # noqa: SLF001
+        if keep_original:
+            source.replace(source.with_name(source.name + ".damaged"))
+        result.writer.mcap_path.replace(source)
+    if unreadable is not None:
+        if keep_original:
+            unreadable.replace(unreadable.with_name(unreadable.name + ".damaged"))
+        else:
+            unreadable.unlink()
+    _write_metadata(path, _bagfile_information(topics.values(), files, ROS_DISTRO))
     shutil.rmtree(work, ignore_errors=True)
+    stops = [r.stop_reason for r in rebuilt if r.stop_reason is not None]
+    if unreadable is not None:
+        stops.append(f"{unreadable.name}: no readable header")
     return RecoveryReport(
         path=path,
-        counts=writer.counts,
-        message_count=writer.message_count,
-        was_complete=was_complete,
-        bytes_discarded=0 if was_complete else size - good_end,
-        stop_reason=None if was_complete else stop_reason,
+        counts={name: entry.message_count for name, entry in topics.items()},
+        message_count=sum(f.message_count for f in files),
+        was_complete=not stops,
+        bytes_discarded=sum(r.bytes_discarded for r in rebuilt),
+        stop_reason="; ".join(stops) or None,
+        files=tuple(sources),
     )

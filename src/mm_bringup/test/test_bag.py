@@ -504,6 +504,72 @@ def test_an_empty_bag_opens_with_anyreader(tmp_path: Path) -> None:
         assert list(reader.messages()) == []
 
 
+# --------------------------------------------------------------------------------- splitting
+
+
+def _file_messages(mcap_file: Path) -> list[tuple[str, int, bytes]]:
+    """(topic, log time, data) of every message of one MCAP file, read alone through its own summary."""
+    with mcap_file.open("rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        # Every file holds every channel and schema: it opens without the files before it.
+        assert {c.topic for c in summary.channels.values()} == {
+            topics.CLOCK.name, topics.JOINT_STATES.name, topics.ODOM.name, topics.ROBOT_DESCRIPTION.name}
+        assert [m.name for m in reader.iter_metadata()] == ["rosbag2"]
+        return [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=True)]
+
+
+def test_a_bag_splits_by_duration_of_log_time_into_files_that_open_alone(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "split"
+    # 10 ms steps for 1 s, files of at most 0.25 s after their first message (rosbag2's max_bagfile_duration).
+    sent = _write_run(store, path, steps=100, chunk_size=4096, max_bagfile_duration=0.25)
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    names = [f"split_{k}.mcap" for k in range(4)]
+    assert info["relative_file_paths"] == names == [f["path"] for f in info["files"]]
+    assert info["message_count"] == len(sent) == sum(f["message_count"] for f in info["files"])
+    per_file = [_file_messages(path / name) for name in names]
+    assert [len(m) for m in per_file] == [f["message_count"] for f in info["files"]]
+    for messages, entry in zip(per_file, info["files"]):
+        first, last = messages[0][1], messages[-1][1]
+        assert last - first <= 250_000_000
+        assert entry["starting_time"]["nanoseconds_since_epoch"] == first
+        assert entry["duration"]["nanoseconds"] == last - first
+    # The files cover the run in order, each message exactly once.
+    assert [m for messages in per_file for m in messages] == [(topic, t, data) for topic, _, t, data in sent]
+    assert bag_info(path).files == tuple(path / n for n in names)
+    assert [(m.topic, m.type, m.log_time_ns, m.data) for m in read_messages(path)] == sent
+    _assert_read_topics_equals_read_messages(path)
+    with AnyReader([path]) as reader:
+        assert sorted((c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in reader.messages()) == sorted(sent)
+
+
+def test_a_bag_splits_by_size_before_a_file_reaches_it(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "sized"
+    limit = 64 * 1024
+    sent = _write_run(store, path, steps=300, chunk_size=8192, max_bagfile_size=limit, compression="none")
+    files = bag_info(path).files
+    assert len(files) >= 3
+    for mcap_file in files[:-1]:
+        # Its records up to the last chunk stop short of the limit, by less than a chunk; the rosbag2
+        # metadata record and the summary follow.
+        with mcap_file.open("rb") as stream:
+            summary = make_reader(stream).get_summary()
+        assert summary is not None
+        (metadata_index,) = summary.metadata_indexes
+        assert limit - 8192 < metadata_index.offset <= limit
+    assert [(m.topic, m.type, m.log_time_ns, m.data) for m in read_messages(path)] == sent
+
+
+def test_splitting_options_are_checked(tmp_path: Path) -> None:
+    with pytest.raises(BagUsageError, match="max_bagfile_size"):
+        BagWriter(tmp_path / "a", max_bagfile_size=-1)
+    with pytest.raises(BagUsageError, match="max_bagfile_duration"):
+        BagWriter(tmp_path / "b", max_bagfile_duration=float("nan"))
+    with pytest.raises(BagUsageError, match="max_bagfile_duration"):
+        BagWriter(tmp_path / "c", max_bagfile_duration=-1.0)
+
+
 # ---------------------------------------------------------------------------------- recovery
 
 
@@ -565,6 +631,38 @@ def test_recover_keeps_a_complete_bag_intact(store: Typestore, tmp_path: Path) -
     assert [m[2] for m in got] == sorted(m[2] for m in sent)
     qos = parse_offered_qos(bag_info(path).topics["/robot_description"].offered_qos_profiles)
     assert qos[0].durability is DurabilityPolicy.TRANSIENT_LOCAL
+
+
+def test_recover_keeps_the_finished_files_of_a_split_bag_and_rebuilds_its_last(store: Typestore,
+                                                                                 tmp_path: Path) -> None:
+    original = tmp_path / "original"
+    sent = _write_run(store, original, steps=100, chunk_size=4096, max_bagfile_duration=0.25)
+    damaged = tmp_path / "killed"
+    damaged.mkdir()
+    files = bag_info(original).files
+    for k, source in enumerate(files):
+        target = damaged / f"killed_{k}.mcap"
+        if k == len(files) - 1:  # the writer died while writing its last file
+            with source.open("rb") as stream:
+                summary = make_reader(stream).get_summary()
+            assert summary is not None
+            cut = summary.metadata_indexes[0].offset * 2 // 3  # inside its chunks
+            target.write_bytes(source.read_bytes()[:cut])
+            lost = len(_file_messages(source)) - _complete_chunk_messages(source, cut)
+        else:
+            shutil.copy(source, target)
+    (damaged / f"killed_{len(files)}.mcap").write_bytes(b"")  # ... or as it started the next one
+    report = recover(damaged)
+    assert 0 < lost < len(_file_messages(files[-1]))
+    assert report.message_count == len(sent) - lost
+    assert not report.was_complete and report.bytes_discarded > 0
+    assert report.files == tuple(damaged / f"killed_{k}.mcap" for k in range(len(files)))
+    assert not (damaged / f"killed_{len(files)}.mcap").exists()
+    got = [(m.topic, m.type, m.log_time_ns, m.data) for m in read_messages(damaged)]
+    assert got == sent[: len(sent) - lost]
+    assert bag_info(damaged).counts == report.counts
+    with AnyReader([damaged]) as reader:
+        assert sum(1 for _ in reader.messages()) == report.message_count
 
 
 def test_recover_refuses_what_is_not_a_bag(tmp_path: Path) -> None:

@@ -22,19 +22,25 @@ Topics:
   every ``diagnostics_period`` seconds of wall time: per-topic message counts (key = topic),
   per-topic publishers matched by the recorder's subscription (key ``matched_publishers:<topic>``;
   DDS discovery is asymmetric, so a publisher should wait for this before it counts on being
-  recorded), ``messages_total``, ``messages_flushed`` (on disk), ``log_time_ns``, ``output``.
+  recorded), ``messages_total``, ``messages_flushed`` (on disk), ``log_time_ns``, ``files`` (MCAP
+  files so far), ``output``.
 
 Parameters (read at start, read-only):
 - ``output`` (string): bag directory, must not exist or be empty; default
   ``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the working directory, as ``ros2 bag record`` names it.
 - ``topics.<default name with '/' as '.'>`` (string), e.g. ``topics.ground_truth.odom``: the
   name to record that contract topic under; ``""`` skips it (not allowed for the clock).
-- ``chunk_size`` (int, [B], 1024 .. 64 MiB, default 4 MiB). The MCAP writer keeps one chunk index
-  (about 1 kB here) per closed chunk in memory until it writes the summary at the end, so the
-  recorder's memory grows by that much per chunk: at 256 KiB, a 500 Hz run closed about 6 chunks
-  per second of sim time (about 15 B per tick, 27 MB over an hour); at 4 MiB the flush period
-  closes most chunks (about one per second of wall time).
+- ``chunk_size`` (int, [B], 1024 .. 64 MiB, default 4 MiB): at 4 MiB the flush period closes
+  most chunks (a 500 Hz run writes about 330 kB per second of sim time).
 - ``flush_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
+- ``max_bagfile_duration`` (double, [s] of log time, i.e. sim time, 0 .. 86400, default 300;
+  0 = never) and ``max_bagfile_size`` (int, [B], 0 .. 2^62, default 0 = never): rosbag2's
+  splitting (``ros2 bag record --max-bag-duration / --max-bag-size``). The bag goes on in
+  ``<name>_1.mcap``, ``<name>_2.mcap``, ... each finalized as it is left, so it opens alone.
+  Splitting bounds the recorder's memory: the MCAP writer keeps an index of about 1.2 kB per
+  closed chunk until its file is finalized, and a chunk closes about every ``flush_period`` of
+  wall time (4.3 MB in an hour-long unsplit run). 300 s of sim keeps it under about 1 MB down to
+  0.35x real time. rosbag2's default is 0.
 - ``diagnostics_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
 - ``queue_depth`` (int, [messages], 1 .. 100000, default 1000): history depth of each
   subscription, so that bursts are not dropped while a callback runs.
@@ -92,6 +98,8 @@ class RecorderConfig:
     topic_names: tuple[tuple[Topic, str], ...]
     chunk_size: int = 4 * 1024 * 1024
     flush_period: float = 1.0
+    max_bagfile_duration: float = 300.0
+    max_bagfile_size: int = 0
     diagnostics_period: float = 1.0
     queue_depth: int = 1000
     compression: str = "zstd"
@@ -103,6 +111,10 @@ class RecorderConfig:
             raise ConfigError("chunk_size", self.chunk_size, "[1024, 67108864] bytes")
         if not 0.05 <= self.flush_period <= 60.0:
             raise ConfigError("flush_period", self.flush_period, "[0.05, 60] s")
+        if not 0.0 <= self.max_bagfile_duration <= 86_400.0:
+            raise ConfigError("max_bagfile_duration", self.max_bagfile_duration, "[0, 86400] s of log time (0: never)")
+        if not 0 <= self.max_bagfile_size <= 2**62:
+            raise ConfigError("max_bagfile_size", self.max_bagfile_size, "[0, 2^62] bytes (0: never)")
         if not 0.05 <= self.diagnostics_period <= 60.0:
             raise ConfigError("diagnostics_period", self.diagnostics_period, "[0.05, 60] s")
         if not 1 <= self.queue_depth <= 100_000:
@@ -138,6 +150,8 @@ class Recorder(Node):
             self.config.output,
             chunk_size=self.config.chunk_size,
             flush_period=self.config.flush_period,
+            max_bagfile_duration=self.config.max_bagfile_duration,
+            max_bagfile_size=self.config.max_bagfile_size,
             compression=self.config.compression,  # type: ignore[arg-type]
         )
         self._raw_subscriptions: list[tuple[str, Subscription]] = []
@@ -210,6 +224,18 @@ class Recorder(Node):
             "Wall-clock period [s] of closing the chunk in progress; bounds what a SIGKILL loses.",
             floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)],
         )
+        max_bagfile_duration = declare(
+            "max_bagfile_duration",
+            RecorderConfig.max_bagfile_duration,
+            "Split the bag into a new file once a file spans this much log (sim) time [s]; 0 = never.",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=86_400.0, step=0.0)],
+        )
+        max_bagfile_size = declare(
+            "max_bagfile_size",
+            RecorderConfig.max_bagfile_size,
+            "Split the bag into a new file before a file reaches this size [bytes]; 0 = never.",
+            integer_range=[IntegerRange(from_value=0, to_value=2**62, step=0)],
+        )
         diagnostics_period = declare(
             "diagnostics_period",
             RecorderConfig.diagnostics_period,
@@ -233,6 +259,8 @@ class Recorder(Node):
             topic_names=tuple(topic_names),
             chunk_size=int(chunk_size),  # type: ignore[call-overload]
             flush_period=float(flush_period),  # type: ignore[arg-type]
+            max_bagfile_duration=float(max_bagfile_duration),  # type: ignore[arg-type]
+            max_bagfile_size=int(max_bagfile_size),  # type: ignore[call-overload]
             diagnostics_period=float(diagnostics_period),  # type: ignore[arg-type]
             queue_depth=int(queue_depth),  # type: ignore[call-overload]
             compression=str(compression),
@@ -278,6 +306,7 @@ class Recorder(Node):
                 KeyValue(key="messages_total", value=str(self._writer.message_count)),
                 KeyValue(key="messages_flushed", value=str(self._writer.flushed_message_count)),
                 KeyValue(key="log_time_ns", value=str(self._clock_ns)),
+                KeyValue(key="files", value=str(len(self._writer.files))),
                 KeyValue(key="output", value=str(self._writer.path)),
             ],
         )
