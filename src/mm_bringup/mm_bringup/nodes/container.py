@@ -36,6 +36,7 @@ from collections.abc import Sequence
 from types import FrameType
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
@@ -54,8 +55,10 @@ NODE_CLASSES = {
     "computed_torque_controller": "mm_control.nodes.computed_torque_controller:ComputedTorqueControllerNode",
     "recorder": "mm_bringup.nodes.recorder:Recorder",
 }
-#: Wall seconds of one executor slice: how long a signal may wait before it is acted on.
+#: Wall period [s] of the container's signal poll: at most how long a signal waits before it is acted on.
 SLICE_S = 0.1
+#: Wall seconds of one call of the executor (it returns earlier when what it waits for completes).
+SPIN_S = 3600.0
 #: Wall seconds the recorder gets, after the bridge's last tick, to take every message of the run.
 DRAIN_TIMEOUT_S = 10.0
 #: Wall seconds without a new message after which the recorder is deemed to have taken everything.
@@ -99,9 +102,31 @@ class Container:
         self.executor.add_node(node)
 
     def spin_until(self, done: Future) -> bool:
-        """Dispatch callbacks until `done` or `stop` completes; True if `done`."""
-        while not (done.done() or self.stop.done()):
-            self.executor.spin_until_future_complete(done, timeout_sec=SLICE_S)
+        """Dispatch callbacks until `done` or `stop` completes; True if `done`.
+
+        Long calls of the executor (SPIN_S), not a loop of short ones: every call of rclpy's
+        EventsExecutor.spin_until_future_complete leaks memory (rclpy 7.1.6: 30-140 B a call, measured
+        here; ten calls a second grew an idle recorder by 1.4 kB/s), and an untimed call does not
+        dispatch at all. The signal handler (Python) runs at the next Python callback; a wall timer of
+        SLICE_S on the first node makes sure there is one.
+        """
+        either = Future()
+
+        def complete(_future: Future) -> None:
+            if not either.done():
+                either.set_result(None)
+
+        done.add_done_callback(complete)
+        self.stop.add_done_callback(complete)
+        first = next(iter(self.nodes.values()), None)
+        poll = None if first is None else first.create_timer(
+            SLICE_S, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        try:
+            while not either.done():
+                self.executor.spin_until_future_complete(either, timeout_sec=SPIN_S)
+        finally:
+            if poll is not None and first is not None:
+                first.destroy_timer(poll)
         return done.done()
 
     def run(self) -> None:
