@@ -2,8 +2,8 @@
 
 A bag is a rosbag2 directory ``DIR/`` holding ``DIR/<name>_0.mcap`` (and ``<name>_1.mcap``, ...
 once it splits, as rosbag2's ``max_bagfile_size`` and ``max_bagfile_duration`` split) and
-``DIR/metadata.yaml`` (rosbag2 metadata version 8), as DESIGN.md §3 "Recording" and §5 describe, so that ``ros2 bag``,
-Foxglove and the ``rosbags`` library open it:
+``DIR/metadata.yaml`` (rosbag2 metadata version 8), as DESIGN.md §3 "Recording" and §5 describe,
+so that ``ros2 bag``, Foxglove and the ``rosbags`` library open it:
 
 - MCAP profile ``ros2``; one schema per message type, named ``pkg/msg/Type``, encoding
   ``ros2msg``, data = the full definition text (:func:`message_definition`);
@@ -457,7 +457,8 @@ def _file_name(stem: str, index: int) -> str:
     return f"{stem}_{index}.mcap"
 
 
-def _bagfile_information(topics: Iterable[_TopicEntry], files: Sequence[_FileEntry], ros_distro: str) -> dict[str, object]:
+def _bagfile_information(topics: Iterable[_TopicEntry], files: Sequence[_FileEntry],
+                         ros_distro: str) -> dict[str, object]:
     """The ``rosbag2_bagfile_information`` mapping of rosbag2 metadata version 8 for a bag of `files`."""
     starts = [f.start_ns for f in files if f.start_ns is not None]
     ends = [f.end_ns for f in files if f.end_ns is not None]
