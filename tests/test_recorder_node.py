@@ -23,7 +23,7 @@ rclpy = pytest.importorskip("rclpy")
 
 import rclpy.signals  # noqa: E402
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -205,12 +205,15 @@ class Probe:
         self.efforts: list[tuple[float, float]] = []
         self.clock_values: list[int] = []
         self.status: dict[str, str] = {}
+        self.level = b"\x00"
+        self.message = ""
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics, _qos(topics.DIAGNOSTICS))
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == "recorder":
                 self.status = {kv.key: kv.value for kv in status.values}
+                self.level, self.message = status.level, status.message
 
     def publish_description(self) -> None:
         data = _urdf_bytes()
@@ -360,6 +363,30 @@ def test_recorder_killed_with_sigkill_is_recovered(ros: Ros, tmp_path: Path, spl
     assert report.message_count == sum(probe.expected_counts().values())
     assert {k: v for k, v in report.counts.items() if v} == probe.expected_counts()
     _check_bag_holds_exactly(bag, probe)
+
+
+def test_recorder_that_cannot_write_says_so_stays_up_and_keeps_its_bag(ros: Ros, tmp_path: Path) -> None:
+    bag = tmp_path / "blocked"
+    probe = Probe(ros)
+    # A new file after 10 ms of sim time; its own /diagnostics not recorded (log time 0, before /clock).
+    recorder = _start_recorder(ros, bag, "-p", "max_bagfile_duration:=0.01", "-p", "topics.diagnostics:=''")
+    probe.wait_matched()
+    probe.publish_steps(5)  # 5 ms of sim: still the first file
+    ros.wait_for("the recorder to flush the first ticks", lambda: probe.recorder_has_everything(flushed=True),
+                 state=lambda: (probe.expected_counts(), probe.status))
+    (bag / "blocked_1.mcap").write_bytes(b"")  # the next file's name is taken: the split must fail
+    probe.publish_steps(20, first=6)
+    ros.wait_for("the recorder to report that recording stopped",
+                 lambda: probe.level == DiagnosticStatus.ERROR and "recording stopped" in probe.message,
+                 state=lambda: (probe.level, probe.message))
+    assert "blocked_1.mcap" in probe.message
+    assert recorder.poll() is None  # still up: it keeps reporting
+    recorder.send_signal(signal.SIGINT)
+    assert recorder.wait(timeout=10) == 0, ros._tail()
+    info = bag_info(bag)
+    assert info.files == (bag / "blocked_0.mcap",)
+    assert info.counts[topics.CLOCK.name] >= 5
+    assert [m.log_time_ns for m in read_messages(bag, topics=[topics.CLOCK.name])][:5] == probe.clock_values[:5]
 
 
 def test_replay_republishes_the_bag_in_order_with_clock(ros: Ros, tmp_path: Path) -> None:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import heapq
 import json
 import math
 import os
@@ -38,6 +39,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from functools import lru_cache
+from glob import escape as glob_escape
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Literal, NamedTuple
@@ -532,14 +534,17 @@ class BagWriter:
     this long after the previous one [s, wall clock]; with a periodic :meth:`flush` this bounds
     what a SIGKILL loses to about `flush_period`.
     `max_bagfile_size` [B] and `max_bagfile_duration` [s of log time]: rosbag2's splitting (its
-    storage options of those names; 0 = never). Before a message that would take the current file
-    to `max_bagfile_size` bytes, or to more than `max_bagfile_duration` after its first message,
-    the file is finalized (summary and ``rosbag2`` metadata record: every file opens alone) and
-    the next one, holding every schema and channel again, is started. Splitting is what bounds the
+    storage options of those names; 0 = never). Before a message, if the current file's data on disk
+    (its closed chunks, compressed) has reached `max_bagfile_size` bytes, or if the message is more
+    than `max_bagfile_duration` after the file's first one, the file is finalized (summary and
+    ``rosbag2`` metadata record: every file opens alone) and the next one, holding every schema and
+    channel again, is started. As with rosbag2, a file therefore ends past `max_bagfile_size` by at
+    most one chunk plus its metadata record and summary. Splitting is what bounds the
     writer's memory: the MCAP writer keeps an index of about 1 kB per closed chunk until its file
     is finalized, and with the flush period a chunk closes about every `flush_period` of wall time.
     `compression`: chunk compression. `ros_distro`: written into the metadata.
-    `clock`: monotonic wall clock [s], replaceable for tests.
+    `clock`: monotonic wall clock [s], replaceable for tests. `first_file_index`: the number of the
+    first file (``<name>_<first_file_index>.mcap``), to rewrite one file of another bag.
     """
 
     def __init__(
@@ -555,6 +560,7 @@ class BagWriter:
         overwrite: bool = False,
         ros_distro: str = ROS_DISTRO,
         clock: Callable[[], float] = time.monotonic,
+        first_file_index: int = 0,
     ) -> None:
         if chunk_size <= 0:
             raise BagUsageError(f"chunk_size = {chunk_size!r} is invalid; allowed: > 0 bytes")
@@ -597,6 +603,7 @@ class BagWriter:
         self._schema_texts: dict[str, bytes] = {}
         self._topics: dict[str, _TopicEntry] = {}
         self._files: list[_FileEntry] = []
+        self._first_file_index = first_file_index
         self._pending_bytes = 0
         self._last_flush = clock()
         self._message_count = 0
@@ -777,23 +784,28 @@ class BagWriter:
             raise BagUsageError(f"bag {self._path} is closed")
 
     def _open_file(self) -> None:
-        """Start the bag's next MCAP file and register every known schema and channel in it."""
-        entry = _FileEntry(_file_name(self._name, len(self._files)))
+        """Start the bag's next MCAP file and register every known schema and channel in it. Raises BagError
+        if it cannot (the file is then not part of the bag)."""
+        entry = _FileEntry(_file_name(self._name, self._first_file_index + len(self._files)))
         try:
             self._file: IO[bytes] = open(self._path / entry.path, "xb")  # noqa: SIM115 - closed by _finish_file
         except OSError as exc:
             raise BagError(f"cannot create bag file {self._path / entry.path}: {exc}") from exc
+        try:
+            self._mcap = _McapWriter(
+                self._file,
+                chunk_size=2**62,  # chunks are closed here, by size and time, never by the library
+                compression=self._compression,
+            )
+            self._mcap.start(profile=PROFILE, library=LIBRARY)
+            self._schemas: dict[str, int] = {}
+            for topic in self._topics.values():
+                self._register(topic)
+            self._file.flush()
+        except (OSError, McapError) as exc:
+            self._file.close()
+            raise BagError(f"cannot start bag file {self._path / entry.path}: {exc}") from exc
         self._files.append(entry)
-        self._mcap = _McapWriter(
-            self._file,
-            chunk_size=2**62,  # chunks are closed here, by size and time, never by the library
-            compression=self._compression,
-        )
-        self._mcap.start(profile=PROFILE, library=LIBRARY)
-        self._schemas: dict[str, int] = {}
-        for topic in self._topics.values():
-            self._register(topic)
-        self._file.flush()
 
     def _register(self, entry: _TopicEntry) -> None:
         """Write `entry`'s schema (once per file and type) and channel into the current file."""
@@ -817,16 +829,30 @@ class BagWriter:
             return False  # a file holds at least one message
         if self._max_file_duration_ns and log_time_ns - current.start_ns > self._max_file_duration_ns:
             return True
-        return bool(self._max_file_size) and self._file.tell() + self._pending_bytes + size >= self._max_file_size
+        # What is on disk (closed chunks, compressed): the open chunk's compressed size is not known.
+        return bool(self._max_file_size) and self._file.tell() >= self._max_file_size
 
     def _split(self) -> None:
-        self._finish_file()
+        """Finalize the current file and start the next. Raises BagError, and the writer is closed, if either
+        fails: if finalizing failed, without ``metadata.yaml`` (the bag is damaged: :func:`recover`); if only
+        the next file could not be started, with the metadata of the files finished."""
+        try:
+            self._finish_file(sync=False)  # in the recorder's callback: the OS has it; fsync waits for close()
+        except (OSError, McapError, ValueError) as exc:
+            self._closed = True
+            raise BagError(f"bag {self._path}: cannot finalize {self._files[-1].path} ({exc}); "
+                           "run recover() on the bag") from exc
         self._pending_bytes = 0
-        self._open_file()
+        try:
+            self._open_file()
+        except BagError:
+            self._closed = True
+            _write_metadata(self._path, _bagfile_information(self._topics.values(), self._files, self._ros_distro))
+            raise
 
-    def _finish_file(self) -> dict[str, object]:
-        """Finalize the current file (last chunk, ``rosbag2`` metadata record, summary, fsync) and return
-        the bag's metadata as of now."""
+    def _finish_file(self, *, sync: bool = True) -> dict[str, object]:
+        """Finalize the current file (last chunk, ``rosbag2`` metadata record, summary; fsync if `sync`)
+        and return the bag's metadata as of now."""
         try:
             self._mcap.flush()
             info = _bagfile_information(self._topics.values(), self._files, self._ros_distro)
@@ -834,7 +860,8 @@ class BagWriter:
             self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized, "ROS_DISTRO": self._ros_distro})
             self._mcap.finish()
             self._file.flush()
-            os.fsync(self._file.fileno())
+            if sync:
+                os.fsync(self._file.fileno())
             self._flushed_count = self._message_count
             self._last_flush = self._clock()
         finally:
@@ -953,8 +980,8 @@ def _finalized(file_path: Path) -> Iterator[tuple[IO[bytes], Any, Any]]:
     except OSError as exc:
         raise BagError(f"cannot open {file_path}: {exc}") from exc
     with stream:
-        reader = make_reader(stream)
         try:
+            reader = make_reader(stream)
             summary = reader.get_summary()
         except (McapError, struct.error, ValueError) as exc:
             raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run recover() on the bag") from exc
@@ -968,23 +995,29 @@ def read_messages(
 ) -> Iterator[BagMessage]:
     """Messages of the bag in `bag_dir` in log-time order, as :class:`BagMessage` tuples.
 
-    `topics`: only these topic names (default all). The bytes are exactly those written.
+    Across the files of a split bag too (equal log times: the earlier file first). `topics`: only
+    these topic names (default all). The bytes are exactly those written.
     Raises :class:`BagDamagedError` if the bag was not finalized (use :func:`recover`).
     """
     info = bag_info(bag_dir)
     wanted = None if topics is None else list(topics)
-    for file_path in info.files:
-        with _finalized(file_path) as (_stream, reader, _summary):
-            try:
-                for schema, channel, message in reader.iter_messages(topics=wanted, log_time_order=True):
-                    yield BagMessage(
-                        topic=channel.topic,
-                        type=schema.name if schema is not None else "",
-                        log_time_ns=message.log_time,
-                        data=message.data,
-                    )
-            except (McapError, struct.error) as exc:
-                raise BagDamagedError(f"{file_path} is damaged: {exc}") from exc
+    files = [_file_messages(file_path, wanted) for file_path in info.files]
+    yield from files[0] if len(files) == 1 else heapq.merge(*files, key=lambda m: m.log_time_ns)
+
+
+def _file_messages(file_path: Path, wanted: list[str] | None) -> Iterator[BagMessage]:
+    """The messages of one finalized MCAP file of `wanted` topics (None: all), in log-time order."""
+    with _finalized(file_path) as (_stream, reader, _summary):
+        try:
+            for schema, channel, message in reader.iter_messages(topics=wanted, log_time_order=True):
+                yield BagMessage(
+                    topic=channel.topic,
+                    type=schema.name if schema is not None else "",
+                    log_time_ns=message.log_time,
+                    data=message.data,
+                )
+        except (McapError, struct.error) as exc:
+            raise BagDamagedError(f"{file_path} is damaged: {exc}") from exc
 
 
 @dataclass(frozen=True)
@@ -1117,8 +1150,8 @@ class RecoveryReport:
 
     `counts`: messages recovered per topic. `message_count`: their total. `was_complete`: every
     file already had its footer (nothing was lost). `bytes_discarded`: bytes after the last
-    complete record of each file, dropped [B]. `stop_reason`: why reading stopped early, or None.
-    `files`: the bag's files after recovery, in order.
+    complete record of each rebuilt file, and of files left out, dropped [B]. `stop_reason`: why
+    reading stopped early, or None. `files`: the bag's files after recovery, in order.
     """
 
     path: Path
@@ -1130,25 +1163,54 @@ class RecoveryReport:
     files: tuple[Path, ...] = ()
 
 
-class _Rebuilt(NamedTuple):
-    """One file rebuilt by :func:`_rebuild_file`: the writer that wrote the copy (closed), and what was lost."""
+class _NoHeader(BagError):
+    """Not even the MCAP header of a file is readable."""
 
-    writer: BagWriter
-    was_complete: bool
+
+class _FileContent(NamedTuple):
+    """One file of a bag as :func:`recover` leaves it: its topics (with this file's message counts), its
+    :class:`_FileEntry`, the bytes dropped from it [B] and why reading it stopped early (None if complete)."""
+
+    topics: list[_TopicEntry]
+    file: _FileEntry
     bytes_discarded: int
     stop_reason: str | None
 
 
-def _rebuild_file(source: Path, work: Path, name: str) -> _Rebuilt:
-    """Stream `source` and write every schema, channel and message of its complete records into the
-    one-file bag `work` (``work/<name>_0.mcap``). Raises BagError if not even its header is readable."""
+def _complete_file(path: Path) -> _FileContent | None:
+    """The content of `path` from its summary, if it is a finalized MCAP file with statistics; else None."""
+    try:
+        with _finalized(path) as (_stream, _reader, summary):
+            stats = summary.statistics
+            if stats is None:
+                return None
+            topics = []
+            for channel in summary.channels.values():
+                schema = summary.schemas.get(channel.schema_id)
+                topics.append(_TopicEntry(
+                    name=channel.topic, type=schema.name if schema is not None else "", channel_id=channel.id,
+                    offered_qos_profiles=channel.metadata.get("offered_qos_profiles", ""),
+                    type_description_hash=channel.metadata.get("topic_type_hash", ""),
+                    serialization_format=channel.message_encoding,
+                    message_count=stats.channel_message_counts.get(channel.id, 0)))
+            some = stats.message_count > 0
+            entry = _FileEntry(path=path.name, start_ns=stats.message_start_time if some else None,
+                               end_ns=stats.message_end_time if some else None, message_count=stats.message_count)
+            return _FileContent(topics, entry, 0, None)
+    except BagError:
+        return None
+
+
+def _rebuild_file(source: Path, work: Path, name: str, index: int) -> _FileContent:
+    """Stream `source`, file `index` of bag `name`, and write every schema, channel and message of its complete
+    records into ``work/<name>_<index>.mcap``. Raises _NoHeader if not even its header is readable."""
     size = source.stat().st_size
     good_end = 0
     was_complete = False
     stop_reason: str | None = None
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    writer = BagWriter(work, name=name, flush_period=3600.0, chunk_size=1024 * 1024)
+    writer = BagWriter(work, name=name, flush_period=3600.0, chunk_size=1024 * 1024, first_file_index=index)
     try:
         with open(source, "rb") as stream:
             records = StreamReader(stream, validate_crcs=True).records
@@ -1194,20 +1256,22 @@ def _rebuild_file(source: Path, work: Path, name: str) -> _Rebuilt:
     finally:
         writer.close()
     if good_end == 0:
-        raise BagError(f"{source}: not an MCAP file or header unreadable ({stop_reason})")
-    return _Rebuilt(writer, was_complete, 0 if was_complete else size - good_end, None if was_complete else stop_reason)
+        raise _NoHeader(f"{source}: not an MCAP file or header unreadable ({stop_reason})")
+    return _FileContent(list(writer._topics.values()), writer._files[0],  # noqa: SLF001 - same module
+                        0 if was_complete else size - good_end, None if was_complete else f"{source.name}: {stop_reason}")
 
 
 def recover(bag_dir: str | os.PathLike[str], *, keep_original: bool = False) -> RecoveryReport:
-    """Rebuild a bag whose writer was killed: valid MCAP files from every complete chunk, and metadata.
+    """Make a bag whose writer was killed readable again: valid MCAP files and ``metadata.yaml``.
 
-    The bag's files ``<name>_0.mcap``, ``<name>_1.mcap``, ... (several once it split; a killed
-    writer leaves the last without footer or summary) are each read as a stream; every complete
-    chunk's schemas, channels and messages are rewritten, byte for byte, into a new file that
-    replaces it, and ``metadata.yaml`` is written for them all. A complete file is rewritten
-    unchanged in content. A last file without even a readable header (the writer was killed as
-    it started it) holds nothing and is removed. `keep_original`: keep each original file as
-    ``<file>.damaged``.
+    The bag's files are ``<name>_0.mcap``, ``<name>_1.mcap``, ... (several once it split). A file
+    that is finalized (footer, summary, statistics) is kept as it is. Any other, normally the
+    last one, is read as a stream: every complete chunk's schemas, channels and messages are
+    rewritten, byte for byte, into a new file that replaces it. A last file without even a
+    readable header (the writer was killed as it started it) holds nothing: it is renamed
+    ``<file>.damaged`` and left out. Then ``metadata.yaml`` is written for every file.
+    `keep_original`: keep each rewritten file's original as ``<file>.damaged``. Files after a gap
+    in the numbering are left out and named in `stop_reason`.
 
     Raises :class:`BagError` if `bag_dir` holds no single ``*_0.mcap`` file or its header is
     unreadable.
@@ -1217,52 +1281,53 @@ def recover(bag_dir: str | os.PathLike[str], *, keep_original: bool = False) -> 
     if len(candidates) != 1:
         raise BagError(f"{path}: expected exactly one '*{_MCAP_SUFFIX}' file, found {[p.name for p in candidates]}")
     name = candidates[0].name[: -len(_MCAP_SUFFIX)]
+    numbered = {int(m.group(1)): p for p in path.glob(f"{glob_escape(name)}_*.mcap")
+                if (m := re.fullmatch(rf"{re.escape(name)}_(\d+)\.mcap", p.name)) and p.is_file()}
     sources: list[Path] = []
-    while (path / _file_name(name, len(sources))).is_file():
-        sources.append(path / _file_name(name, len(sources)))
+    while len(sources) in numbered:
+        sources.append(numbered[len(sources)])
+    stops = [f"{p.name} follows a gap in the numbering: left out" for k, p in sorted(numbered.items())
+             if p not in sources]
     work = path / ".recovering"
     if work.exists():
         shutil.rmtree(work)
-    rebuilt: list[_Rebuilt] = []
-    unreadable: Path | None = None
+    contents: list[_FileContent] = []
+    discarded = 0
     try:
         for k, source in enumerate(sources):
-            try:
-                rebuilt.append(_rebuild_file(source, work / str(k), name))
-            except BagError:
-                if k == 0 or k < len(sources) - 1:
-                    raise
-                unreadable = source
-                sources.pop()
-    except BaseException:
+            content = _complete_file(source)
+            if content is None:
+                try:
+                    content = _rebuild_file(source, work / str(k), name, k)
+                except _NoHeader:
+                    if k == 0 or k < len(sources) - 1:
+                        raise
+                    discarded += source.stat().st_size
+                    source.replace(source.with_name(source.name + ".damaged"))
+                    stops.append(f"{source.name}: no readable header, left out as {source.name}.damaged")
+                    sources.pop()
+                    break
+                if keep_original:
+                    source.replace(source.with_name(source.name + ".damaged"))
+                (work / str(k) / source.name).replace(source)
+                shutil.rmtree(work / str(k))
+            contents.append(content)
+    finally:
         shutil.rmtree(work, ignore_errors=True)
-        raise
     topics: dict[str, _TopicEntry] = {}
-    files: list[_FileEntry] = []
-    for source, result in zip(sources, rebuilt):
-        for entry in result.writer._topics.values():  # noqa: SLF001 - same module
+    for content in contents:
+        for entry in content.topics:
             total = topics.setdefault(entry.name, dataclasses.replace(entry, message_count=0))
             total.message_count += entry.message_count
-        files.append(dataclasses.replace(result.writer._files[0], path=source.name))  # noqa: SLF001
-        if keep_original:
-            source.replace(source.with_name(source.name + ".damaged"))
-        result.writer.mcap_path.replace(source)
-    if unreadable is not None:
-        if keep_original:
-            unreadable.replace(unreadable.with_name(unreadable.name + ".damaged"))
-        else:
-            unreadable.unlink()
+    files = [content.file for content in contents]
     _write_metadata(path, _bagfile_information(topics.values(), files, ROS_DISTRO))
-    shutil.rmtree(work, ignore_errors=True)
-    stops = [r.stop_reason for r in rebuilt if r.stop_reason is not None]
-    if unreadable is not None:
-        stops.append(f"{unreadable.name}: no readable header")
+    stops = [c.stop_reason for c in contents if c.stop_reason is not None] + stops
     return RecoveryReport(
         path=path,
-        counts={name: entry.message_count for name, entry in topics.items()},
+        counts={topic: entry.message_count for topic, entry in topics.items()},
         message_count=sum(f.message_count for f in files),
         was_complete=not stops,
-        bytes_discarded=sum(r.bytes_discarded for r in rebuilt),
+        bytes_discarded=discarded + sum(c.bytes_discarded for c in contents),
         stop_reason="; ".join(stops) or None,
         files=tuple(sources),
     )

@@ -544,21 +544,66 @@ def test_a_bag_splits_by_duration_of_log_time_into_files_that_open_alone(store: 
         assert sorted((c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in reader.messages()) == sorted(sent)
 
 
-def test_a_bag_splits_by_size_before_a_file_reaches_it(store: Typestore, tmp_path: Path) -> None:
+def test_a_bag_splits_by_size_once_a_file_reaches_it(store: Typestore, tmp_path: Path) -> None:
     path = tmp_path / "sized"
     limit = 64 * 1024
     sent = _write_run(store, path, steps=300, chunk_size=8192, max_bagfile_size=limit, compression="none")
     files = bag_info(path).files
     assert len(files) >= 3
     for mcap_file in files[:-1]:
-        # Its records up to the last chunk stop short of the limit, by less than a chunk; the rosbag2
-        # metadata record and the summary follow.
+        # Its data reaches the limit, and passes it by at most the chunk then open (rosbag2 splits so
+        # too); the rosbag2 metadata record and the summary follow.
         with mcap_file.open("rb") as stream:
             summary = make_reader(stream).get_summary()
         assert summary is not None
         (metadata_index,) = summary.metadata_indexes
-        assert limit - 8192 < metadata_index.offset <= limit
+        assert limit <= metadata_index.offset <= limit + 8192 + 1024
     assert [(m.topic, m.type, m.log_time_ns, m.data) for m in read_messages(path)] == sent
+
+
+def test_read_messages_orders_a_split_bag_by_log_time_across_its_files(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "unordered"
+    data = _ser(store, _clock(store, 1), topics.CLOCK.type)
+    times = [0, 900_000_000, 2_000_000_000, 500_000_000, 2_000_000_000, 100_000_000]  # a sim reset at the 4th
+    with BagWriter(path, max_bagfile_duration=1.0) as writer:
+        for t_ns in times:
+            writer.write("/clock", topics.CLOCK.type, data, t_ns)
+    assert len(bag_info(path).files) == 3  # [0, 0.9], [2.0, 0.5] (the file now starts at 0.5), [2.0, 0.1]
+    got = [m.log_time_ns for m in read_messages(path)]
+    assert got == sorted(times)
+    assert list(read_topics(path)["/clock"].log_time_ns) == got
+
+
+def test_a_split_that_cannot_start_the_next_file_closes_the_bag_with_the_files_done(
+    store: Typestore, tmp_path: Path
+) -> None:
+    path = tmp_path / "blocked"
+    data = _ser(store, _clock(store, 1), topics.CLOCK.type)
+    writer = BagWriter(path, max_bagfile_duration=0.5)
+    for k in range(5):
+        writer.write("/clock", topics.CLOCK.type, data, k * 100_000_000)
+    (path / "blocked_1.mcap").write_bytes(b"")  # the next file's name is taken: it cannot be created
+    with pytest.raises(BagError, match="blocked_1.mcap"):
+        writer.write("/clock", topics.CLOCK.type, data, 1_000_000_000)
+    assert writer.closed
+    writer.close()  # idempotent, no error
+    with pytest.raises(BagUsageError, match="closed"):
+        writer.write("/clock", topics.CLOCK.type, data, 1_100_000_000)
+    assert bag_info(path).files == (path / "blocked_0.mcap",)
+    assert [m.log_time_ns for m in read_messages(path)] == [k * 100_000_000 for k in range(5)]
+
+
+def test_recover_leaves_out_files_after_a_gap_and_says_so(store: Typestore, tmp_path: Path) -> None:
+    path = tmp_path / "gap"
+    sent = _write_run(store, path, steps=100, chunk_size=4096, max_bagfile_duration=0.25)
+    files = bag_info(path).files
+    (path / "metadata.yaml").unlink()
+    files[1].unlink()
+    report = recover(path)
+    assert report.files == (files[0],)
+    assert report.message_count == len(_file_messages(files[0])) < len(sent)
+    assert report.stop_reason is not None and "gap_2.mcap follows a gap" in report.stop_reason
+    assert not report.was_complete
 
 
 def test_splitting_options_are_checked(tmp_path: Path) -> None:
@@ -622,10 +667,12 @@ def test_recover_keeps_a_complete_bag_intact(store: Typestore, tmp_path: Path) -
     path = tmp_path / "whole"
     sent = _write_run(store, path, steps=30, chunk_size=4096)
     (path / "metadata.yaml").unlink()
+    original = (path / "whole_0.mcap").read_bytes()
     report = recover(path, keep_original=True)
     assert report.was_complete and report.bytes_discarded == 0 and report.stop_reason is None
     assert report.message_count == len(sent)
-    assert (path / "whole_0.mcap.damaged").is_file()
+    assert (path / "whole_0.mcap").read_bytes() == original  # a finalized file is kept as it is
+    assert not (path / "whole_0.mcap.damaged").exists()
     got = [(m.topic, m.type, m.log_time_ns, m.data) for m in read_messages(path)]
     assert sorted(got) == sorted(sent)
     assert [m[2] for m in got] == sorted(m[2] for m in sent)
@@ -658,6 +705,9 @@ def test_recover_keeps_the_finished_files_of_a_split_bag_and_rebuilds_its_last(s
     assert not report.was_complete and report.bytes_discarded > 0
     assert report.files == tuple(damaged / f"killed_{k}.mcap" for k in range(len(files)))
     assert not (damaged / f"killed_{len(files)}.mcap").exists()
+    assert (damaged / f"killed_{len(files)}.mcap.damaged").is_file()  # set aside, never deleted
+    for k in range(len(files) - 1):  # the finalized files are kept as they are
+        assert (damaged / f"killed_{k}.mcap").read_bytes() == files[k].read_bytes()
     got = [(m.topic, m.type, m.log_time_ns, m.data) for m in read_messages(damaged)]
     assert got == sent[: len(sent) - lost]
     assert bag_info(damaged).counts == report.counts

@@ -122,8 +122,8 @@ class Container:
         poll = None if first is None else first.create_timer(
             SLICE_S, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
         try:
-            while not either.done():
-                self.executor.spin_until_future_complete(either, timeout_sec=SPIN_S)
+            while not either.done():  # no node, no poll timer (main() never hosts none): short calls
+                self.executor.spin_until_future_complete(either, timeout_sec=SPIN_S if poll else SLICE_S)
         finally:
             if poll is not None and first is not None:
                 first.destroy_timer(poll)

@@ -66,7 +66,7 @@ from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from mm_bringup.bag import BagWriter, QosProfile
+from mm_bringup.bag import BagError, BagWriter, QosProfile
 from mm_bringup.nodes import message_class
 from mm_description import topics
 from mm_description.errors import ConfigError
@@ -144,6 +144,7 @@ class Recorder(Node):
         if "use_sim_time" not in self._parameter_overrides:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self._writer: BagWriter | None = None
+        self._failure = ""  # why recording stopped, once a write failed
         self.config = self._read_parameters()
         self._clock_ns = 0
         self._writer = BagWriter(
@@ -270,8 +271,7 @@ class Recorder(Node):
 
     def _make_callback(self, name: str, type_name: str) -> Callable[[bytes], None]:
         def on_message(raw: bytes) -> None:
-            if self._writer is not None and not self._writer.closed:
-                self._writer.write(name, type_name, raw, self._clock_ns)
+            self._write(name, type_name, raw)
 
         return on_message
 
@@ -279,23 +279,42 @@ class Recorder(Node):
         def on_clock(raw: bytes) -> None:
             stamp = deserialize_message(raw, ClockMsg).clock
             self._clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-            if self._writer is not None and not self._writer.closed:
-                self._writer.write(name, type_name, raw, self._clock_ns)
+            self._write(name, type_name, raw)
 
         return on_clock
 
+    def _write(self, name: str, type_name: str, raw: bytes) -> None:
+        """Append one message to the bag, unless recording has failed (then it is dropped: see _fail)."""
+        if self._writer is None or self._writer.closed or self._failure:
+            return
+        try:
+            self._writer.write(name, type_name, raw, self._clock_ns)
+        except (BagError, OSError) as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: Exception) -> None:
+        """Stop recording after a write error (disk full, a file that cannot be created): said once on the log,
+        then on every /diagnostics report (level ERROR); the node stays up, the bag keeps what was written."""
+        self._failure = str(exc)
+        self.get_logger().error(f"recording stopped: {exc}")
+
     def _on_flush_timer(self) -> None:
-        if self._writer is not None and not self._writer.closed:
+        if self._writer is None or self._writer.closed or self._failure:
+            return
+        try:
             self._writer.flush()
+        except (BagError, OSError) as exc:
+            self._fail(exc)
 
     def _on_diagnostics_timer(self) -> None:
-        if self._writer is None or self._writer.closed:
+        if self._writer is None:
             return
         counts = self._writer.counts
         status = DiagnosticStatus(
-            level=DiagnosticStatus.OK,
+            level=DiagnosticStatus.ERROR if self._failure else DiagnosticStatus.OK,
             name=NODE_NAME,
-            message=f"{self._writer.message_count} messages recorded",
+            message=(f"recording stopped: {self._failure}" if self._failure
+                     else f"{self._writer.message_count} messages recorded"),
             hardware_id="",
             values=[KeyValue(key=topic, value=str(count)) for topic, count in counts.items()]
             + [
