@@ -35,8 +35,10 @@ Parameters (read at start, read-only):
 - ``flush_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
 - ``max_bagfile_duration`` (double, [s] of log time, i.e. sim time, 0 .. 86400, default 300;
   0 = never) and ``max_bagfile_size`` (int, [B], 0 .. 2^62, default 0 = never): rosbag2's
-  splitting (``ros2 bag record --max-bag-duration / --max-bag-size``). The bag goes on in
-  ``<name>_1.mcap``, ``<name>_2.mcap``, ... each finalized as it is left, so it opens alone.
+  splitting (``ros2 bag record --max-bag-duration / --max-bag-size``): a file is left once it
+  spans the duration of log time, or once its data on disk reaches the size (it ends past it by at
+  most a chunk and its summary). The bag goes on in ``<name>_1.mcap``, ``<name>_2.mcap``, ...
+  each finalized as it is left, so it opens alone. Duration needs ``/clock`` to advance.
   Splitting bounds the recorder's memory: the MCAP writer keeps an index of about 1.2 kB per
   closed chunk until its file is finalized, and a chunk closes about every ``flush_period`` of
   wall time (4.3 MB in an hour-long unsplit run). 300 s of sim keeps it under about 1 MB down to
@@ -234,7 +236,7 @@ class Recorder(Node):
         max_bagfile_size = declare(
             "max_bagfile_size",
             RecorderConfig.max_bagfile_size,
-            "Split the bag into a new file before a file reaches this size [bytes]; 0 = never.",
+            "Split the bag into a new file once a file's data reaches this size [bytes]; 0 = never.",
             integer_range=[IntegerRange(from_value=0, to_value=2**62, step=0)],
         )
         diagnostics_period = declare(
