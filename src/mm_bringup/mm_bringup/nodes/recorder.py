@@ -57,6 +57,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
+from typing import Any, NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -88,6 +89,34 @@ def default_output() -> str:
     return datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
 
 
+class NumericParameter(NamedTuple):
+    """A numeric parameter of the recorder: its name, type, allowed range [low, high] in `unit`, and what it does."""
+
+    name: str
+    kind: type
+    low: float
+    high: float
+    unit: str
+    description: str
+
+
+#: The numeric parameters, in declaration order (defaults: :class:`RecorderConfig`).
+NUMERIC_PARAMETERS = (
+    NumericParameter("chunk_size", int, 1024, 64 * 1024 * 1024, "bytes",
+                     "MCAP chunk size [bytes]: a chunk is closed when its messages reach it."),
+    NumericParameter("flush_period", float, 0.05, 60.0, "s",
+                     "Wall-clock period [s] of closing the chunk in progress; bounds what a SIGKILL loses."),
+    NumericParameter("max_bagfile_duration", float, 0.0, 86_400.0, "s of log time (0: never)",
+                     "Split the bag into a new file once a file spans this much log (sim) time [s]; 0 = never."),
+    NumericParameter("max_bagfile_size", int, 0, 2**62, "bytes (0: never)",
+                     "Split the bag into a new file once a file's data reaches this size [bytes]; 0 = never."),
+    NumericParameter("diagnostics_period", float, 0.05, 60.0, "s",
+                     "Wall-clock period [s] of the per-topic counts published on /diagnostics."),
+    NumericParameter("queue_depth", int, 1, 100_000, "messages",
+                     "History depth [messages] of each subscription (keep-last), against bursts."),
+)
+
+
 @dataclass(frozen=True)
 class RecorderConfig:
     """Validated parameters of the recorder (see the module docstring for units and ranges).
@@ -109,18 +138,11 @@ class RecorderConfig:
     def __post_init__(self) -> None:
         if not self.output:
             raise ConfigError("output", self.output, "a non-empty directory path")
-        if not 1024 <= self.chunk_size <= 64 * 1024 * 1024:
-            raise ConfigError("chunk_size", self.chunk_size, "[1024, 67108864] bytes")
-        if not 0.05 <= self.flush_period <= 60.0:
-            raise ConfigError("flush_period", self.flush_period, "[0.05, 60] s")
-        if not 0.0 <= self.max_bagfile_duration <= 86_400.0:
-            raise ConfigError("max_bagfile_duration", self.max_bagfile_duration, "[0, 86400] s of log time (0: never)")
-        if not 0 <= self.max_bagfile_size <= 2**62:
-            raise ConfigError("max_bagfile_size", self.max_bagfile_size, "[0, 2^62] bytes (0: never)")
-        if not 0.05 <= self.diagnostics_period <= 60.0:
-            raise ConfigError("diagnostics_period", self.diagnostics_period, "[0.05, 60] s")
-        if not 1 <= self.queue_depth <= 100_000:
-            raise ConfigError("queue_depth", self.queue_depth, "[1, 100000] messages")
+        for parameter in NUMERIC_PARAMETERS:
+            value = getattr(self, parameter.name)
+            if not parameter.low <= value <= parameter.high:
+                low, high = (f"{v:g}" if parameter.kind is float else str(v) for v in (parameter.low, parameter.high))
+                raise ConfigError(parameter.name, value, f"[{low}, {high}] {parameter.unit}")
         if self.compression not in COMPRESSIONS:
             raise ConfigError("compression", self.compression, " | ".join(COMPRESSIONS))
         seen: dict[str, str] = {}
@@ -215,42 +237,16 @@ class Recorder(Node):
                 f"Name under which the contract topic {topic.name} ({topic.type}) is recorded; '' skips it.",
             )
             topic_names.append((topic, str(name)))
-        chunk_size = declare(
-            "chunk_size",
-            RecorderConfig.chunk_size,
-            "MCAP chunk size [bytes]: a chunk is closed when its messages reach it.",
-            integer_range=[IntegerRange(from_value=1024, to_value=64 * 1024 * 1024, step=0)],
-        )
-        flush_period = declare(
-            "flush_period",
-            RecorderConfig.flush_period,
-            "Wall-clock period [s] of closing the chunk in progress; bounds what a SIGKILL loses.",
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)],
-        )
-        max_bagfile_duration = declare(
-            "max_bagfile_duration",
-            RecorderConfig.max_bagfile_duration,
-            "Split the bag into a new file once a file spans this much log (sim) time [s]; 0 = never.",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=86_400.0, step=0.0)],
-        )
-        max_bagfile_size = declare(
-            "max_bagfile_size",
-            RecorderConfig.max_bagfile_size,
-            "Split the bag into a new file once a file's data reaches this size [bytes]; 0 = never.",
-            integer_range=[IntegerRange(from_value=0, to_value=2**62, step=0)],
-        )
-        diagnostics_period = declare(
-            "diagnostics_period",
-            RecorderConfig.diagnostics_period,
-            "Wall-clock period [s] of the per-topic counts published on /diagnostics.",
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0)],
-        )
-        queue_depth = declare(
-            "queue_depth",
-            RecorderConfig.queue_depth,
-            "History depth [messages] of each subscription (keep-last), against bursts.",
-            integer_range=[IntegerRange(from_value=1, to_value=100_000, step=0)],
-        )
+        numbers: dict[str, Any] = {}
+        for parameter in NUMERIC_PARAMETERS:
+            if parameter.kind is int:
+                ranges: dict[str, object] = {"integer_range": [
+                    IntegerRange(from_value=int(parameter.low), to_value=int(parameter.high), step=0)]}
+            else:
+                ranges = {"floating_point_range": [
+                    FloatingPointRange(from_value=parameter.low, to_value=parameter.high, step=0.0)]}
+            default = getattr(RecorderConfig, parameter.name)
+            numbers[parameter.name] = parameter.kind(declare(parameter.name, default, parameter.description, **ranges))
         compression = declare(
             "compression",
             RecorderConfig.compression,
@@ -260,13 +256,8 @@ class Recorder(Node):
         return RecorderConfig(
             output=str(output) or default_output(),
             topic_names=tuple(topic_names),
-            chunk_size=int(chunk_size),  # type: ignore[call-overload]
-            flush_period=float(flush_period),  # type: ignore[arg-type]
-            max_bagfile_duration=float(max_bagfile_duration),  # type: ignore[arg-type]
-            max_bagfile_size=int(max_bagfile_size),  # type: ignore[call-overload]
-            diagnostics_period=float(diagnostics_period),  # type: ignore[arg-type]
-            queue_depth=int(queue_depth),  # type: ignore[call-overload]
             compression=str(compression),
+            **numbers,
         )
 
     # ------------------------------------------------------------------ callbacks
