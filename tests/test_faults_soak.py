@@ -3,8 +3,8 @@
 The run follows the circle trajectory (periodic: 60 s lap, its arm motion repeats every 60 s) for
 ``MM_SOAK_S`` seconds of sim time: 20 s by default, the CI soak (about a minute of wall time here:
 the graph runs at ~0.3-0.5x real time on 2 cores). The issue's full hour is run by hand with
-``MM_SOAK_S=3600 ./mm.sh test tests/test_faults_soak.py`` (some hours of wall time, a bag of a few
-GB in the pytest temporary directory). ``MM_SOAK_COMPOSE=1`` soaks the single-process graph
+``MM_SOAK_S=3600 ./mm.sh test -s tests/test_faults_soak.py`` (about 1.7 h of wall time here, 50 min
+with ``MM_SOAK_COMPOSE=1``; a 1.2 GB bag in the pytest temporary directory). ``MM_SOAK_COMPOSE=1`` soaks the single-process graph
 (``mm run --compose``) instead: one ``container`` process holds every node.
 
 Every ``SAMPLE_S`` seconds of wall time a thread reads VmRSS from /proc of every node process of the
@@ -31,7 +31,10 @@ COMPOSE = os.environ.get("MM_SOAK_COMPOSE", "0") == "1"
 SAMPLE_S = 2.0
 #: The stated bound: RSS growth after warm-up, per process [kB]. Over the CI soak's ~13 s of sim after
 #: the warm-up it catches a leak of about 300 bytes per tick (500 Hz); over the hour, one of 1 byte per tick.
-#: Measured here over 20 s: recorder +436 kB, every other process <= 32 kB.
+#: Measured here: over 20 s, recorder +436 kB, every other process <= 32 kB; over the composed hour
+#: (MM_SOAK_S=3600 MM_SOAK_COMPOSE=1, 49 min wall, 12 bag files), container +464 kB, supervisor +80 kB.
+#: The recorder's bag splitting (every 300 s of sim) is what bounds it: an unsplit MCAP file's chunk
+#: index grows by about 1.2 kB per wall second.
 GROWTH_BOUND_KB = 2 * 1024
 TRAJECTORIES = Path(__file__).resolve().parents[1] / "src" / "mm_control" / "mm_control" / "trajectories"
 
