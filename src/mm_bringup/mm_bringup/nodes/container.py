@@ -106,7 +106,7 @@ class Container:
 
         Long calls of the executor (SPIN_S), not a loop of short ones: every call of rclpy's
         EventsExecutor.spin_until_future_complete leaks memory (rclpy 7.1.6: 30-140 B a call, measured
-        here; ten calls a second grew an idle recorder by 1.4 kB/s), and an untimed call does not
+        here; ten calls a second grew an idle recorder by about 0.7 kB/s), and an untimed call does not
         dispatch at all. The signal handler (Python) runs at the next Python callback; a wall timer of
         SLICE_S on the first node makes sure there is one.
         """
