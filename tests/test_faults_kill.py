@@ -98,17 +98,22 @@ def test_a_killed_controller_ends_the_run_after_the_watchdog_zeroed_its_torques(
     assert json_exit_codes(text) == {}  # every other node exited 0 on the SIGINT that ended the run
     applied, commands = _efforts(out / "bag")
     assert applied, "the bag holds no /ground_truth/joint_states"
-    # The watchdog, per dead side: the tick after its last recorded command applies that command, every
-    # later tick applies zero torque there.
+    # The watchdog, per dead side: the tick after its last command applies that command, every later tick
+    # applies zero torque there. The bag may miss the last command or two: a SIGKILL loses the samples still
+    # in flight to some readers (the recorder) and not to others (the bridge).
     for topic, joints in ((T.WHEEL_EFFORT.name, WHEELS), (T.ARM_EFFORT.name, ARM)):
         if not set(joints) <= set(zeroed):
             continue
-        last = max(commands[topic])
-        assert any(applied[last + DT_NS][i] != 0.0 for i in joints), topic
-        after = [s for s in sorted(applied) if s > last + DT_NS]
-        assert after, f"the run stopped before the bridge's watchdog acted on {topic}"
-        for stamp in after:
-            assert all(applied[stamp][i] == 0.0 for i in joints), (topic, stamp, applied[stamp])
+        last = max(commands[topic])  # the last command the bag holds
+        zero_from = None  # the first tick of the run's all-zero tail on these joints
+        for stamp in sorted(applied, reverse=True):
+            if any(applied[stamp][i] != 0.0 for i in joints):
+                break
+            zero_from = stamp
+        assert zero_from is not None, f"the run stopped before the bridge's watchdog acted on {topic}"
+        # Zero from the second tick after the last recorded command on (the first applies it), or one or two
+        # ticks later if the bag missed commands; never before.
+        assert last + 2 * DT_NS <= zero_from <= last + 4 * DT_NS, (topic, last, zero_from)
     if zeroed == ARM:  # the surviving platform controller's wheel torques still reach the motors
         last = max(commands[T.ARM_EFFORT.name])
         assert any(applied[s][0] != 0.0 for s in applied if s > last + DT_NS)
