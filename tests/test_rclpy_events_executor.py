@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gc
 import tracemalloc
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 
@@ -37,16 +37,16 @@ def executor(ros_domain: int) -> Iterator[EventsExecutor]:
         rclpy.shutdown(context=context)
 
 
-def _objects_left_by(call: object, calls: int) -> int:
+def _objects_left_by(call: Callable[[], object], calls: int) -> int:
     """Python memory blocks still allocated after `calls` calls of `call` (tracemalloc), beyond a warm-up."""
     for _ in range(100):
-        call()  # type: ignore[operator]
+        call()
     gc.collect()
     tracemalloc.start()
     try:
         before = tracemalloc.take_snapshot()
         for _ in range(calls):
-            call()  # type: ignore[operator]
+            call()
         gc.collect()
         after = tracemalloc.take_snapshot()
     finally:
