@@ -3,13 +3,14 @@
 <package format="3">
   <name>mm_description</name>
   <version>0.1.0</version>
-  <description>What the robot is: Table I parameters, the generated URDF, kinematics and the Pinocchio dynamics model of Fareh et al. (Robotica 2019).</description>
+  <description>What the robot is: Table I parameters, the generated URDF, kinematics and the Pinocchio dynamics model of Fareh et al. (Robotica 2019); and how every node process of the workspace spins and stops (mm_description.nodes.process, the one module here that imports rclpy).</description>
   <maintainer email="maintainers@mm-decentralized.invalid">mm maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>rclpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

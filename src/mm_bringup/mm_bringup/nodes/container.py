@@ -18,8 +18,9 @@ it at any time: the executor stops between two callbacks, a hosted recorder take
 already delivered to it (until nothing new comes for :data:`QUIET_S`, at most
 :data:`QUIESCE_TIMEOUT_S`; a second signal cuts this short), every node is destroyed in reverse
 start order (the recorder, started first, last: its bag is finalized with everything it took), exit 0.
-The signals are handled here, not by rclpy: rclpy's handler shuts the context down under a running
-EventsExecutor, which lost whole topics from the recorder's bag (tests/test_recorder_node.py).
+The signals are handled in Python (:mod:`mm_description.nodes.process`), not by rclpy nor by the
+EventsExecutor: each of those shuts the context down under the running executor, which lost whole topics
+from the recorder's bag (tests/test_recorder_node.py).
 
 Exit status: 0 done or stopped; 2 a bad argument or parameter (the message names it).
 """
@@ -29,14 +30,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import signal
 import sys
 import time
 from collections.abc import Sequence
-from types import FrameType
 
 import rclpy
-from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
@@ -45,6 +43,7 @@ from rclpy.task import Future
 
 from mm_bringup.graph import Controller, per_tick_topics
 from mm_description.errors import MmError
+from mm_description.nodes.process import StopSignals, spin_until
 
 #: The class behind each node name ("module:Class"), imported only when hosted.
 NODE_CLASSES = {
@@ -55,10 +54,6 @@ NODE_CLASSES = {
     "computed_torque_controller": "mm_control.nodes.computed_torque_controller:ComputedTorqueControllerNode",
     "recorder": "mm_bringup.nodes.recorder:Recorder",
 }
-#: Wall period [s] of the container's signal poll: at most how long a signal waits before it is acted on.
-SLICE_S = 0.1
-#: Wall seconds of one call of the executor (it returns earlier when what it waits for completes).
-SPIN_S = 3600.0
 #: Wall seconds the recorder gets, after the bridge's last tick, to take every message of the run.
 DRAIN_TIMEOUT_S = 10.0
 #: Wall seconds without a new message after which the recorder is deemed to have taken everything.
@@ -91,9 +86,11 @@ class Container:
 
     def __init__(self) -> None:
         self.nodes: dict[str, Node] = {}
-        self.stop: Future = Future()  # the first SIGINT/SIGTERM
-        self.abort: Future = Future()  # a second one: no more waiting for the recorder
         self.executor = EventsExecutor()
+        # Installed after the executor is constructed (mm_description.nodes.process): `stop` completes on the
+        # first SIGINT/SIGTERM, `abort` on a second one (no more waiting for the recorder).
+        self.signals = StopSignals().install()
+        self.stop, self.abort = self.signals.stop, self.signals.abort
 
     def add(self, name: str) -> None:
         """Construct node `name` (its parameters come from the process's --ros-args) and add it."""
@@ -102,31 +99,8 @@ class Container:
         self.executor.add_node(node)
 
     def spin_until(self, done: Future) -> bool:
-        """Dispatch callbacks until `done` or `stop` completes; True if `done`.
-
-        Long calls of the executor (SPIN_S), not a loop of short ones: every call of rclpy's
-        EventsExecutor.spin_until_future_complete leaks memory (rclpy 7.1.6: 30-140 B a call, measured
-        here; ten calls a second grew an idle recorder by about 0.7 kB/s), and an untimed call does not
-        dispatch at all. The signal handler (Python) runs at the next Python callback; a wall timer of
-        SLICE_S on the first node makes sure there is one.
-        """
-        either = Future()
-
-        def complete(_future: Future) -> None:
-            if not either.done():
-                either.set_result(None)
-
-        done.add_done_callback(complete)
-        self.stop.add_done_callback(complete)
-        first = next(iter(self.nodes.values()), None)
-        poll = None if first is None else first.create_timer(
-            SLICE_S, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        try:
-            while not either.done():  # no node, no poll timer (main() never hosts none): short calls
-                self.executor.spin_until_future_complete(either, timeout_sec=SPIN_S if poll else SLICE_S)
-        finally:
-            if poll is not None and first is not None:
-                first.destroy_timer(poll)
+        """Dispatch callbacks until `done` or `stop` completes; True if `done`."""
+        spin_until(self.executor, next(iter(self.nodes.values()), None), [done, self.stop])
         return done.done()
 
     def run(self) -> None:
@@ -174,6 +148,7 @@ class Container:
         self.executor.shutdown()
         for node in reversed(list(self.nodes.values())):
             node.destroy_node()
+        self.signals.restore()
 
 
 def main(args: Sequence[str] | None = None) -> int:
@@ -191,16 +166,6 @@ def main(args: Sequence[str] | None = None) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     container = Container()
     code = 0
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        name = signal.Signals(signum).name
-        if not container.stop.done():
-            container.stop.set_result(name)
-        elif not container.abort.done():
-            container.abort.set_result(name)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     try:
         for name in names:
             container.add(name)

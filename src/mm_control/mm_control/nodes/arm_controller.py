@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
+from mm_description.nodes.process import run_node
 from mm_description.params import PAPER
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -19,7 +20,7 @@ from mm_control import conversions as conv
 from mm_control.arm import ArmController
 from mm_control.gains import ARM_NODE, ArmGains, node_parameters
 from mm_control.lyapunov import V1, V2, V3
-from mm_control.nodes.common import SyncedNode, qos, run
+from mm_control.nodes.common import SyncedNode, qos
 from mm_control.nodes.platform_controller import (
     ARM_REF,
     JOINTS,
@@ -83,7 +84,7 @@ class ArmControllerNode(SyncedNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``arm_controller``."""
-    return run(ArmControllerNode, args)
+    return run_node(ArmControllerNode, args)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """What every mm_control node shares: QoS from the contract, parameters with descriptors, rejection
-counters with throttled logs, /diagnostics, and the Jazzy ``main()`` pattern."""
+counters with throttled logs, /diagnostics. Their ``main()`` is :func:`mm_description.nodes.process.run_node`."""
 
 from __future__ import annotations
 
@@ -8,20 +8,14 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mm_description import topics
-from mm_description.errors import ConfigError
 from mm_description.sync import StampSync
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.task import Future
 
 from mm_control.conversions import MessageError, diagnostics_to_msg, stamp_to_ns
 
@@ -29,8 +23,6 @@ from mm_control.conversions import MessageError, diagnostics_to_msg, stamp_to_ns
 REJECT_LOG_PERIOD_S = 2.0
 #: Wall-clock seconds after which a node that published no diagnostics publishes them anyway.
 IDLE_DIAGNOSTICS_PERIOD_S = 1.0
-#: Wall-clock seconds of one EventsExecutor spin slice (see :func:`spin`).
-SPIN_SLICE_S = 3600.0
 #: An input stamped more than this after the node's /clock is from the far future: rejected and counted
 #: (``rejected_future_stamp``) [ns]. In lockstep an input is at most one tick ahead of /clock.
 MAX_FUTURE_NS = 1_000_000_000
@@ -222,51 +214,3 @@ class SyncedNode(MmNode, metaclass=ABCMeta):
 
     def diagnostic_values(self) -> dict[str, object]:
         return super().diagnostic_values() | {"dropped": self.sync.dropped}
-
-
-def spin(node: Node, *, until: Future | None = None) -> None:
-    """Run `node`'s callbacks on rclpy's C++ EventsExecutor until the context shuts down (or `until` completes).
-
-    Per callback it costs a fraction of the SingleThreadedExecutor's Python wait-set rebuild (measured in
-    ``mm bench``). In rclpy 7.1.6 its ``spin()`` and ``spin_until_future_complete`` without a timeout
-    busy-loop without dispatching a single callback of these nodes; with a timeout they dispatch, so it
-    spins in slices of SPIN_SLICE_S. A shutdown (SIGINT, SIGTERM) ends it with ExternalShutdownException,
-    as ``rclpy.spin``.
-    """
-    future = until if until is not None else Future()
-    executor = EventsExecutor(context=node.context)
-    executor.add_node(node)
-    try:
-        while not future.done():
-            executor.spin_until_future_complete(future, timeout_sec=SPIN_SLICE_S)
-            if not node.context.ok():
-                raise ExternalShutdownException()
-    finally:
-        executor.shutdown()
-
-
-def run(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """The Jazzy main(): init; construct; spin in try; KeyboardInterrupt / ExternalShutdownException; destroy_node;
-    try_shutdown. An invalid parameter (ConfigError from a gains dataclass or a trajectory file, or rclpy's
-    range/type check) is reported with its name, value and allowed range; the process exits with status 2."""
-    rclpy.init(args=args)
-    node: Node | None = None
-    try:
-        node = factory()
-        spin(node)
-    except (ConfigError, ParameterException) as exc:
-        message = f"invalid parameter: {exc}"
-        (node.get_logger() if node is not None else rclpy.logging.get_logger("mm_control")).fatal(message)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A SIGINT can shut the context down while the executor waits; rcl then reports an invalid
-        # context (RCLError, a RuntimeError) instead of ExternalShutdownException: a clean stop.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
+from mm_description.nodes.process import run_node
 from mm_description.params import PAPER
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -19,7 +20,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from mm_control import conversions as conv
 from mm_control.computed_torque import ComputedTorqueController
 from mm_control.gains import COMPUTED_TORQUE_NODE, ComputedTorqueGains, node_parameters
-from mm_control.nodes.common import SyncedNode, qos, run
+from mm_control.nodes.common import SyncedNode, qos
 from mm_control.nodes.platform_controller import (
     ARM_REF,
     JOINTS,
@@ -84,7 +85,7 @@ class ComputedTorqueControllerNode(SyncedNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``computed_torque_controller``."""
-    return run(ComputedTorqueControllerNode, args)
+    return run_node(ComputedTorqueControllerNode, args)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
+from mm_description.nodes.process import run_node
 from mm_description.params import PAPER
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -19,7 +20,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from mm_control import conversions as conv
 from mm_control.gains import PLATFORM_NODE, ArmGains, KinematicGains, PlatformGains, node_parameters
 from mm_control.lyapunov import V1, V2, V3, W
-from mm_control.nodes.common import SyncedNode, qos, run
+from mm_control.nodes.common import SyncedNode, qos
 from mm_control.platform import PlatformController
 from mm_control.trajectory import ArmReference, PlatformReference
 
@@ -114,7 +115,7 @@ class PlatformControllerNode(SyncedNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``platform_controller``."""
-    return run(PlatformControllerNode, args)
+    return run_node(PlatformControllerNode, args)
 
 
 if __name__ == "__main__":

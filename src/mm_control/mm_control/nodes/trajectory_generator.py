@@ -12,13 +12,14 @@ from __future__ import annotations
 import numpy as np
 from mm_description import topics
 from mm_description.errors import UnreachableError
+from mm_description.nodes.process import run_node
 from mm_description.params import PAPER
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from geometry_msgs.msg import PointStamped
 
 from mm_control import conversions as conv
-from mm_control.nodes.common import MAX_FUTURE_NS, MmNode, qos, run
+from mm_control.nodes.common import MAX_FUTURE_NS, MmNode, qos
 from mm_control.trajectory import load_trajectory
 
 NODE = "trajectory_generator"
@@ -105,7 +106,7 @@ class TrajectoryGeneratorNode(MmNode):
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``trajectory_generator``."""
-    return run(TrajectoryGeneratorNode, args)
+    return run_node(TrajectoryGeneratorNode, args)
 
 
 if __name__ == "__main__":

@@ -13,12 +13,9 @@ import time
 from typing import Any
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -27,7 +24,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from mm_description import topics
-from mm_description.errors import ConfigError
+from mm_description.nodes.process import run_node
 from mm_description.sync import StampSync
 from mm_description.urdf import generate_urdf
 from mm_sim import conversions as conv
@@ -40,8 +37,6 @@ from mm_sim.sim import Simulator, make_plant
 WHEEL, ARM = "wheel", "arm"
 #: The recorder's node name, and the prefix of its per-topic matched-publisher counts in /diagnostics.
 RECORDER, MATCHED = "recorder", "matched_publishers:"
-#: Wall-clock seconds of one EventsExecutor spin slice (rclpy 7.1.6 needs a timeout, see main()).
-SPIN_SLICE_S = 3600.0
 
 
 def _descriptor(name: str, default: Any) -> ParameterDescriptor:
@@ -311,35 +306,10 @@ class Bridge(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    """Run the bridge until `duration_s` of sim time (exit 0) or a shutdown signal."""
-    rclpy.init(args=args)
-    node: Bridge | None = None
-    code = 0
-    try:
-        node = Bridge()
-        # The C++ EventsExecutor: a fraction of SingleThreadedExecutor's per-callback cost. In rclpy 7.1.6
-        # its spin() and an untimed spin_until_future_complete() never dispatch; a timed one does.
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.done:
-            executor.spin_until_future_complete(node.finished, timeout_sec=SPIN_SLICE_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as err:
-        print(f"bridge: invalid parameter: {err}", file=sys.stderr)
-        code = 2
-    except RuntimeError:
-        # A SIGINT can shut the context down while the executor waits; rcl then reports an invalid
-        # context (RCLError, a RuntimeError) instead of ExternalShutdownException: a clean stop.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(code)
+def main(args: list[str] | None = None) -> int:
+    """Console script ``bridge``: run until `duration_s` of sim time (exit 0) or a shutdown signal."""
+    return run_node(Bridge, args, until=lambda node: node.finished)  # type: ignore[attr-defined]
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""How every node process of the workspace runs and stops: the bridge, the trajectory generator, the
+controllers, and the container that hosts several of them.
+
+    rclpy.init (no rclpy signal handlers) -> EventsExecutor -> SIGINT/SIGTERM handlers (Python)
+    -> construct the node -> spin until it is done or a signal arrives -> destroy_node -> try_shutdown
+
+A signal never interrupts a callback: it completes a future, the executor returns between two
+callbacks, and the node is destroyed normally, so its last messages and files are complete. Exit
+status: 0 when done or stopped by a signal, 2 when a parameter is invalid (the message names it).
+
+Built around three facts of rclpy 7.1.6's C++ EventsExecutor (measured here; the leak is held by
+tests/test_rclpy_events_executor.py):
+
+- its untimed ``spin()`` and ``spin_until_future_complete()`` never dispatch these nodes' callbacks,
+  and every timed call leaks (about 30 B of native memory and one Python object), so it is called in
+  long slices of :data:`SPIN_S`;
+- it handles SIGINT and SIGTERM itself, with a signal set armed once when it is constructed: the first
+  signal shuts the context down under the running executor and every later one is ignored, and rclpy's
+  own handler (``rclpy.init``'s default) also shuts the context down from another thread. A process
+  that must finish its work on a signal (the recorder's bag) or stop for sure on a second one cannot
+  use either, so :class:`StopSignals` installs Python handlers, after the executor exists (Python's
+  ``signal.signal`` then replaces the executor's);
+- a Python signal handler runs only when the interpreter runs, not while the executor waits in C++:
+  :func:`spin_until` puts a wall timer of :data:`SIGNAL_POLL_S` on a hosted node so that it does.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+from mm_description.errors import MmError
+
+#: Wall seconds of one executor call (it returns earlier when what it waits for completes).
+SPIN_S = 3600.0
+#: Wall period [s] of the signal poll: at most how long a signal waits before it is acted on.
+SIGNAL_POLL_S = 0.1
+#: The signals that stop a node process.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopSignals:
+    """SIGINT and SIGTERM as two futures: `stop` completes on the first, `abort` on the second (each with
+    the signal's name). `install` the handlers after the EventsExecutor is constructed (see the module
+    docstring); `restore` puts the previous ones back. Also a context manager doing both."""
+
+    def __init__(self) -> None:
+        self.stop: Future = Future()
+        self.abort: Future = Future()
+        self._previous: dict[int, Any] = {}
+
+    def __call__(self, signum: int, _frame: FrameType | None) -> None:
+        name = signal.Signals(signum).name
+        for future in (self.stop, self.abort):
+            if not future.done():
+                future.set_result(name)
+                return
+
+    def install(self) -> StopSignals:
+        self._previous = {s: signal.signal(s, self) for s in STOP_SIGNALS}
+        return self
+
+    def restore(self) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        self._previous = {}
+
+    def __enter__(self) -> StopSignals:
+        return self.install()
+
+    def __exit__(self, *exc: object) -> None:
+        self.restore()
+
+
+def spin_until(executor: EventsExecutor, poll_node: Node | None, futures: Iterable[Future]) -> None:
+    """Dispatch `executor`'s callbacks until one of `futures` completes (or `poll_node`'s context is shut down).
+
+    A STEADY wall timer of SIGNAL_POLL_S on `poll_node` (any node the executor hosts) lets pending Python
+    signal handlers run; without a node there is no timer and the executor is called in SIGNAL_POLL_S
+    slices instead.
+    """
+    either = Future()
+
+    def complete(_future: Future) -> None:
+        if not either.done():
+            either.set_result(None)
+
+    for future in futures:
+        future.add_done_callback(complete)
+    poll = None if poll_node is None else poll_node.create_timer(
+        SIGNAL_POLL_S, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    try:
+        while not either.done() and (poll_node is None or poll_node.context.ok()):
+            executor.spin_until_future_complete(either, timeout_sec=SIGNAL_POLL_S if poll is None else SPIN_S)
+    finally:
+        if poll is not None and poll_node is not None:
+            poll_node.destroy_timer(poll)
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
+             until: Callable[[Node], Future] | None = None) -> int:
+    """The ``main()`` of one node process; returns its exit status.
+
+    Constructs the node with `factory` (its parameters come from `args`' ``--ros-args``) and spins it
+    until ``until(node)`` completes (never, without `until`) or SIGINT/SIGTERM arrives; then destroys
+    it (a second signal meanwhile has its default effect: a supervisor's SIGTERM after its SIGINT always
+    ends the process). An invalid parameter (an MmError such as ConfigError, or rclpy's range or type
+    check) is logged with its name, value and allowed range, and the status is 2.
+    """
+    argv = list(sys.argv if args is None else args)
+    name = os.path.basename(argv[0]) if argv else "mm"  # the logger of a failure: the node's, once it exists
+    node: Node | None = None
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        executor = EventsExecutor()
+        try:
+            with StopSignals() as signals:
+                node = factory()
+                name = node.get_name()
+                executor.add_node(node)
+                spin_until(executor, node, [signals.stop] if until is None else [signals.stop, until(node)])
+            # From here a second signal has its default effect: SIGTERM ends the process, SIGINT interrupts.
+        finally:
+            executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+    except (MmError, ParameterException) as exc:
+        rclpy.logging.get_logger(name).fatal(f"invalid parameter: {exc}")
+        return 2
+    except KeyboardInterrupt:  # a SIGINT before the handlers were installed, or a second one: still a stop
+        return 0
+    finally:
+        rclpy.try_shutdown()
+    return 0

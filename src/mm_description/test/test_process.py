@@ -1,0 +1,73 @@
+"""mm_description.nodes.process without DDS: the signal futures and the spin loop's exits."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import pytest
+import rclpy
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.task import Future
+
+from mm_description.nodes.process import STOP_SIGNALS, StopSignals, spin_until
+
+
+def test_the_first_signal_completes_stop_the_second_abort_and_later_ones_change_nothing() -> None:
+    before = {s: signal.getsignal(s) for s in STOP_SIGNALS}
+    with StopSignals() as signals:
+        assert not signals.stop.done() and not signals.abort.done()
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert signals.stop.result() == "SIGTERM" and not signals.abort.done()
+        os.kill(os.getpid(), signal.SIGINT)
+        assert signals.abort.result() == "SIGINT"
+        os.kill(os.getpid(), signal.SIGINT)  # a third: no exception, nothing changes
+        assert (signals.stop.result(), signals.abort.result()) == ("SIGTERM", "SIGINT")
+    assert {s: signal.getsignal(s) for s in STOP_SIGNALS} == before
+
+
+@pytest.fixture
+def context() -> rclpy.context.Context:
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def test_spin_until_returns_when_a_future_completes_and_removes_its_poll_timer(context: rclpy.context.Context) -> None:
+    executor = EventsExecutor(context=context)
+    node = rclpy.create_node("process_test", context=context)
+    executor.add_node(node)
+    done = Future()
+    node.create_timer(0.05, lambda: done.set_result(True) if not done.done() else None)
+    timers = len(list(node.timers))
+    never = Future()
+    spin_until(executor, node, [never, done])
+    assert done.done() and not never.done()
+    assert len(list(node.timers)) == timers  # the signal poll is gone
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_a_signal_ends_spin_until_while_the_executor_waits_with_nothing_to_do(context: rclpy.context.Context) -> None:
+    executor = EventsExecutor(context=context)
+    node = rclpy.create_node("process_idle_test", context=context)
+    executor.add_node(node)
+    bound = Future()  # completed from a thread after 30 s: a failure bound, never a timing assertion
+    sender = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    watchdog = threading.Timer(30.0, bound.set_result, (True,))
+    with StopSignals() as signals:
+        # no callback of the node's own: only the signal poll runs Python while the executor waits in C++
+        sender.start()
+        watchdog.start()
+        try:
+            spin_until(executor, node, [signals.stop, bound])
+            acted_on_in_time = not bound.done()
+        finally:
+            sender.cancel()
+            watchdog.cancel()
+        assert acted_on_in_time, "the executor went on waiting 30 s after the signal"
+        assert signals.stop.result() == "SIGINT"
+    executor.shutdown()
+    node.destroy_node()
