@@ -11,17 +11,17 @@ import subprocess
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from mm_bringup.processes import lease_domain
+from mm_bringup.processes import find_executable, lease_domain
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
 from nav_msgs.msg import Odometry
+from node_processes import stop
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -36,7 +36,6 @@ from mm_control.gains import load_gains
 from mm_control.platform import PlatformController
 from mm_control.trajectory import load_trajectory
 
-BIN = Path(__file__).resolve().parents[1] / ".venv" / "bin"
 # The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAG_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -53,11 +52,6 @@ NODES: dict[str, list[str]] = {
     "trajectory_generator": ["platform_reference_topic:=/gen/platform", "arm_reference_topic:=/gen/arm",
                              "end_effector_topic:=/gen/end_effector"],
 }
-
-
-def _executable(name: str) -> str:
-    path = BIN / name
-    return str(path) if path.exists() else name
 
 
 class Harness:
@@ -131,7 +125,7 @@ def _harness(domain: int) -> Iterator[Harness]:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     procs = {}
     for name, remaps in NODES.items():
-        args = [_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
+        args = [find_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
         for r in remaps:
             args += ["-p", r]
         procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -140,14 +134,7 @@ def _harness(domain: int) -> Iterator[Harness]:
         yield h
     finally:
         h.close()
-        outputs = {}
-        for name, proc in procs.items():
-            proc.send_signal(2)  # SIGINT: the node's own clean shutdown
-            try:
-                outputs[name] = proc.communicate(timeout=10)[0]
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                outputs[name] = proc.communicate()[0]
+        outputs = stop(procs)
         for name, proc in procs.items():
             assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"
             assert "Traceback" not in outputs[name], outputs[name]
@@ -365,7 +352,7 @@ def test_trajectory_generator_publishes_the_reference_of_each_clock_tick_until_t
 def test_invalid_gain_fails_at_start_naming_parameter_value_and_range(args: list[str], expected: list[str],
                                                                       ros_domain: int) -> None:
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
-    proc = subprocess.run([_executable("platform_controller"), "--ros-args", *args], env=env, capture_output=True,
+    proc = subprocess.run([find_executable("platform_controller"), "--ros-args", *args], env=env, capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2
     for text in expected:

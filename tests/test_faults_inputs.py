@@ -25,7 +25,6 @@ import time
 from collections import defaultdict
 from collections.abc import Callable, Iterator
 from copy import deepcopy
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -40,13 +39,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from mm_bringup.processes import lease_domain
+from mm_bringup.processes import find_executable, lease_domain
 from mm_control import conversions as conv
 from mm_control.nodes.common import MAX_FUTURE_NS
 from mm_control.trajectory import load_trajectory
 from mm_description import topics
+from node_processes import stop
 
-BIN = Path(__file__).resolve().parents[1] / ".venv" / "bin"
 # The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -78,11 +77,6 @@ OUTPUTS: dict[str, type] = {
 TYPES: dict[str, type] = {"/odom": Odometry, "/joint_states": JointState, "/mm/reference/platform":
                           MultiDOFJointTrajectory, "/mm/reference/arm": JointTrajectory,
                           DESIRED_VELOCITY: MultiDOFJointTrajectory, "/clock": Clock}
-
-
-def _executable(name: str) -> str:
-    path = BIN / name
-    return str(path) if path.exists() else name
 
 
 def numbers(msg: Any) -> list[float]:
@@ -142,19 +136,6 @@ class Peer:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-
-
-def _stop(procs: dict[str, subprocess.Popen[str]]) -> dict[str, str]:
-    outputs = {}
-    for name, proc in procs.items():
-        proc.send_signal(2)  # SIGINT: the node's own clean shutdown
-    for name, proc in procs.items():
-        try:
-            outputs[name] = proc.communicate(timeout=15)[0]
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            outputs[name] = proc.communicate()[0]
-    return outputs
 
 
 # ------------------------------------------------------------------------------- good messages
@@ -242,7 +223,7 @@ def _control(domain: int) -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     procs = {}
     for name, remaps in NODES.items():
-        args = [_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
+        args = [find_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
         for r in remaps:
             args += ["-p", r]
         procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -251,7 +232,7 @@ def _control(domain: int) -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str
         yield peer, procs
     finally:
         peer.close()
-        outputs = _stop(procs)
+        outputs = stop(procs)
         for name, proc in procs.items():
             assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"
             assert "Traceback" not in outputs[name], outputs[name]
@@ -390,6 +371,6 @@ def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_
         assert all(not any(m.effort) for m in p.received["/ground_truth/joint_states"])
     finally:
         p.close()
-        output = _stop({"bridge": proc})["bridge"]
+        output = stop({"bridge": proc})["bridge"]
     assert proc.returncode == 0, output
     assert "Traceback" not in output, output
