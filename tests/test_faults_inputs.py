@@ -231,11 +231,15 @@ def _control(domain: int) -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str
     try:
         yield peer, procs
     finally:
+        rejected = {name: [t for t in INPUTS.get(name, []) if peer.counter(name, f"rejected.{t}") > 0]
+                    for name in procs}
         peer.close()
         outputs = stop(procs)
         for name, proc in procs.items():
             assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"
             assert "Traceback" not in outputs[name], outputs[name]
+            for topic in rejected[name]:  # the log is throttled per topic: one topic never hides another
+                assert f"rejected a message on {topic} " in outputs[name], f"{name}, {topic}:\n{outputs[name]}"
 
 
 def test_every_malformed_input_of_every_controller_is_rejected_counted_and_survived(control) -> None:  # noqa: ANN001

@@ -3,6 +3,8 @@ counters with throttled logs, /diagnostics. Their ``main()`` is :func:`mm_descri
 
 from __future__ import annotations
 
+import math
+import time
 from abc import ABCMeta, abstractmethod
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -52,6 +54,7 @@ class MmNode(Node):
         if "use_sim_time" not in getattr(self, "_parameter_overrides", {}):
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.rejected: Counter[str] = Counter()
+        self._reject_logged_at: dict[str, float] = {}  # topic -> time.monotonic() of its last rejection log
         self.counters: Counter[str] = Counter()
         # The last tick's monitor values (Lyapunov, errors) for /diagnostics, computed only when reported.
         self.monitors: Callable[[], dict[str, object]] = dict
@@ -108,10 +111,13 @@ class MmNode(Node):
     # -- rejections and diagnostics ----------------------------------------------------------------
 
     def reject(self, topic: str, reason: str) -> None:
-        """Count a rejected message of `topic` and log it (throttled per topic)."""
+        """Count a rejected message of `topic` and log it, at most once every REJECT_LOG_PERIOD_S per topic
+        (rclpy's ``throttle_duration_sec`` throttles per call site: one topic would hide the others)."""
         self.rejected[topic] += 1
-        self.get_logger().warning(f"rejected a message on {topic} ({self.rejected[topic]} so far): {reason}",
-                                  throttle_duration_sec=REJECT_LOG_PERIOD_S)
+        now = time.monotonic()
+        if now - self._reject_logged_at.get(topic, -math.inf) >= REJECT_LOG_PERIOD_S:
+            self._reject_logged_at[topic] = now
+            self.get_logger().warning(f"rejected a message on {topic} ({self.rejected[topic]} so far): {reason}")
 
     def diagnostic_values(self) -> dict[str, object]:
         """Counters every node reports: rejected (total and per topic) and the node's own counters."""
