@@ -1,21 +1,28 @@
 """Fault matrix 6 (issue 6): soak. A long lockstep run keeps every process's resident memory flat.
 
 The run follows the circle trajectory (periodic: 60 s lap, its arm motion repeats every 60 s) for
-``MM_SOAK_S`` seconds of sim time: 20 s by default, the CI soak (about a minute of wall time here:
-the graph runs at ~0.3-0.5x real time on 2 cores). The issue's full hour is run by hand with
+``MM_SOAK_S`` seconds of sim time: 40 s by default, the CI soak (about a minute of wall time here:
+the graph runs at ~0.6x real time on 2 cores). The issue's full hour is run by hand with
 ``MM_SOAK_S=3600 ./mm.sh test -s tests/test_faults_soak.py`` (about 1.7 h of wall time here, 50 min
 with ``MM_SOAK_COMPOSE=1``; a 1.2 GB bag in the pytest temporary directory). ``MM_SOAK_COMPOSE=1`` soaks the single-process graph
 (``mm run --compose``) instead: one ``container`` process holds every node.
 
 Every ``SAMPLE_S`` seconds of wall time a thread reads VmRSS from /proc of every node process of the
 run and of this process (the `mm run` supervisor lives here). After a warm-up (the first third of
-the samples: imports, first allocations, DDS discovery, the first MCAP chunks), each process's RSS
-may grow by at most GROWTH_BOUND_KB over the rest of the run.
+the samples, and at least WARMUP_S of wall time: imports, first allocations, DDS discovery, the
+first MCAP chunks), each process's RSS may grow by at most GROWTH_BOUND_KB over the rest of the run.
+
+Growth is the median of the last three samples minus the median of the first three after the
+warm-up: a leak grows with every tick and shows in both; a single high sample does not (one 2-s
+sample of the bridge 1.7 MB above its flat level, seen in a 900 s and in a 20 s soak), nor does
+the recorder's allocator sawtooth (its RSS swings by up to 3 MB as MCAP chunk buffers are taken and
+released), which the peak over the run (this test's metric until then) reported as growth in CI.
 """
 
 from __future__ import annotations
 
 import os
+import statistics
 import threading
 import time
 from collections import defaultdict
@@ -26,13 +33,17 @@ import yaml
 from mm_bringup.processes import run_processes
 from mm_bringup.run import RunOptions, execute, prepare
 
-SOAK_S = float(os.environ.get("MM_SOAK_S", "20"))
+SOAK_S = float(os.environ.get("MM_SOAK_S", "40"))
 COMPOSE = os.environ.get("MM_SOAK_COMPOSE", "0") == "1"
 SAMPLE_S = 2.0
-#: The stated bound: RSS growth after warm-up, per process [kB]. Over the CI soak's ~13 s of sim after
-#: the warm-up it catches a leak of about 300 bytes per tick (500 Hz); over the hour, one of 1 byte per tick.
-#: Measured here: over 20 s, recorder +436 kB, every other process <= 32 kB; over the composed hour
-#: (MM_SOAK_S=3600 MM_SOAK_COMPOSE=1, 49 min wall, 12 bag files), container +464 kB, supervisor +80 kB.
+#: Wall seconds of warm-up at least: the recorder's RSS ramps steeply for the first 20-30 s, then slowly.
+WARMUP_S = 30.0
+#: The stated bound: RSS growth after warm-up, per process [kB]. Over the CI soak's ~23 s of sim after
+#: the warm-up it catches a leak of about 180 bytes per tick (500 Hz); over the hour, one of 1 byte per tick.
+#: Measured here, CI soak (3 runs, 72-78 s wall each): recorder +480, +856, +1312 kB (the tail of its
+#: start-up ramp), bridge <= 12 kB (twice a single sample 1.75 MB above it), every other process <= 20 kB.
+#: The composed hour (MM_SOAK_S=3600 MM_SOAK_COMPOSE=1, 49 min wall, 12 bag files; peak metric, first
+#: third as warm-up): container +464 kB, supervisor +80 kB.
 #: The recorder's bag splitting (every 300 s of sim) is what bounds it: an unsplit MCAP file's chunk
 #: index grows by about 1.2 kB per wall second.
 GROWTH_BOUND_KB = 2 * 1024
@@ -87,12 +98,12 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
     assert set(samples) == processes | {"supervisor"}
     report = {}
     for name, series in samples.items():
-        assert len(series) >= 6, (name, series)  # enough samples after the warm-up to mean something
-        warm = series[len(series) // 3]
-        growth = max(series[len(series) // 3:]) - warm
-        report[name] = (warm, growth)
-    print("RSS after warm-up [kB] and growth [kB]:", report)
+        warm = max(len(series) // 3, int(WARMUP_S / SAMPLE_S))
+        assert len(series) - warm >= 6, (name, series)  # enough samples after the warm-up to mean something
+        start, end = statistics.median(series[warm:warm + 3]), statistics.median(series[-3:])
+        report[name] = (int(start), int(end - start), max(series[warm:]) - int(start))
+    print("RSS after warm-up, growth, and peak above it [kB]:", report)
     for name, series in samples.items():  # the curve, about 12 points a process: flat, steps or a slope
         print(f"RSS of {name} [kB], every {SAMPLE_S * max(1, len(series) // 12):g} s:", series[::max(1, len(series) // 12)])
-    for name, (_warm, growth) in report.items():
+    for name, (_start, growth, _peak) in report.items():
         assert growth <= GROWTH_BOUND_KB, (name, report)
