@@ -1,5 +1,4 @@
-"""Node processes of the topic-level tests: how a test stops them (their executables:
-:func:`mm_bringup.processes.find_executable`).
+"""Node processes of the topic-level tests: how a test starts and stops them.
 
 A node must exit 0 on its SIGINT (mm_description.nodes.process). One that does not within the timeout
 is killed, and its Python and native stacks (``py-spy dump --native``, when py-spy is installed, as
@@ -8,6 +7,7 @@ is killed, and its Python and native stacks (``py-spy dump --native``, when py-s
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 
@@ -15,6 +15,20 @@ from mm_bringup.processes import ProcessError, find_executable
 
 #: Wall seconds a node gets to exit after its SIGINT: a failure bound, never a timing assertion.
 STOP_TIMEOUT_S = 15.0
+
+
+def start(nodes: dict[str, list[str]], domain: int, *, params: tuple[str, ...] = ("diagnostics_period:=1",)
+          ) -> dict[str, subprocess.Popen[str]]:
+    """Start each executable of `nodes` with ``--ros-args -p`` `params` and its own parameters on `domain`,
+    stdout and stderr piped together (:func:`stop` collects them)."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    procs = {}
+    for name, own in nodes.items():
+        args = [find_executable(name), "--ros-args"]
+        for p in (*params, *own):
+            args += ["-p", p]
+        procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return procs
 
 
 def stack_dump(pid: int) -> str:

@@ -8,23 +8,17 @@ import math
 import os
 import random
 import subprocess
-import time
-from collections import defaultdict
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from mm_bringup.processes import find_executable, lease_domain
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
 from nav_msgs.msg import Odometry
-from node_processes import stop
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from node_processes import start, stop
+from peer import CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, Peer
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -37,99 +31,19 @@ from mm_control.platform import PlatformController
 from mm_control.trajectory import load_trajectory
 
 # The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
-QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DIAG_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-TIMEOUT_S = 20.0  # upper bound to wait for a message; a failure, never a timing assertion
 GAINS = load_gains()
 TRAJ = load_trajectory("paper")
 SEC = 1_000_000_000
 
-# Each node's outputs are remapped so that the nodes do not feed each other: this process plays every peer.
-NODES: dict[str, list[str]] = {
-    "platform_controller": [],
-    "arm_controller": ["desired_velocity_topic:=/test/desired_velocity"],
-    "computed_torque_controller": ["wheel_effort_topic:=/ct/wheel_effort", "joint_effort_topic:=/ct/joint_effort"],
-    "trajectory_generator": ["platform_reference_topic:=/gen/platform", "arm_reference_topic:=/gen/arm",
-                             "end_effector_topic:=/gen/end_effector"],
-}
-
-
-class Harness:
-    """The peers of the nodes under test, on one domain; collects their outputs by stamp."""
-
-    def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node("control_nodes_test", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.received: dict[str, dict[int, object]] = defaultdict(dict)
-        self.diagnostics: dict[str, dict[str, str]] = {}
-        self.diagnostic_messages: dict[str, str] = {}
-        for topic, kind in (("/mm/platform/wheel_effort", JointState), ("/mm/platform/desired_velocity",
-                                                                        MultiDOFJointTrajectory),
-                            ("/mm/arm/joint_effort", JointState), ("/ct/wheel_effort", JointState),
-                            ("/ct/joint_effort", JointState), ("/gen/platform", MultiDOFJointTrajectory),
-                            ("/gen/arm", JointTrajectory)):
-            self.node.create_subscription(kind, topic, self._collector(topic), QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, DIAG_QOS)
-        self.pub = {
-            "/odom": self.node.create_publisher(Odometry, "/odom", QOS),
-            "/joint_states": self.node.create_publisher(JointState, "/joint_states", QOS),
-            "/mm/reference/platform": self.node.create_publisher(MultiDOFJointTrajectory, "/mm/reference/platform",
-                                                                 QOS),
-            "/mm/reference/arm": self.node.create_publisher(JointTrajectory, "/mm/reference/arm", QOS),
-            "/test/desired_velocity": self.node.create_publisher(MultiDOFJointTrajectory, "/test/desired_velocity",
-                                                                 QOS),
-            "/clock": self.node.create_publisher(Clock, "/clock", QOS),
-        }
-
-    def _collector(self, topic: str) -> Callable[[object], None]:
-        def on_message(msg: object) -> None:
-            self.received[topic][conv.stamp_to_ns(msg.header.stamp)] = msg  # type: ignore[attr-defined]
-        return on_message
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
-            self.diagnostic_messages[status.name] = status.message
-
-    def spin_until(self, predicate: Callable[[], bool], what: str) -> None:
-        deadline = time.monotonic() + TIMEOUT_S
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def wait_matched(self, publishers: list[str], subscriptions: list[str]) -> None:
-        self.spin_until(lambda: all(self.pub[t].get_subscription_count() >= 1 for t in publishers)
-                        and all(self.node.count_publishers(t) >= 1 for t in subscriptions),
-                        f"discovery of {publishers} and {subscriptions}")
-
-    def counter(self, node: str, key: str) -> int:
-        return int(self.diagnostics.get(node, {}).get(key, "0"))
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
 @pytest.fixture(scope="module")
-def harness() -> Iterator[Harness]:
+def harness() -> Iterator[Peer]:
     with lease_domain() as lease:
         yield from _harness(lease.domain_id)
 
 
-def _harness(domain: int) -> Iterator[Harness]:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    procs = {}
-    for name, remaps in NODES.items():
-        args = [find_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
-        for r in remaps:
-            args += ["-p", r]
-        procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    h = Harness(domain)
+def _harness(domain: int) -> Iterator[Peer]:
+    procs = start(CONTROL_NODES, domain)
+    h = Peer("control_nodes_test", domain, CONTROL_INPUTS, CONTROL_OUTPUTS)
     try:
         yield h
     finally:
@@ -185,7 +99,7 @@ def _efforts(msg: JointState) -> np.ndarray:
 # ------------------------------------------------------------------------------------ tests
 
 
-def test_platform_controller_publishes_the_library_torque_and_survives_nan(harness: Harness) -> None:
+def test_platform_controller_publishes_the_library_torque_and_survives_nan(harness: Peer) -> None:
     h = harness
     h.wait_matched(["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
                    ["/mm/platform/wheel_effort", "/mm/platform/desired_velocity"])
@@ -198,8 +112,8 @@ def test_platform_controller_publishes_the_library_torque_and_survives_nan(harne
         for topic, msg in (("/odom", odom), ("/joint_states", joints), ("/mm/reference/platform", pref),
                            ("/mm/reference/arm", aref)):
             h.pub[topic].publish(msg)
-        h.spin_until(lambda: stamp in h.received["/mm/platform/wheel_effort"]
-                     and stamp in h.received["/mm/platform/desired_velocity"], f"wheel effort at {t} s")
+        h.spin_until(lambda: stamp in h.by_stamp("/mm/platform/wheel_effort")
+                     and stamp in h.by_stamp("/mm/platform/desired_velocity"), f"wheel effort at {t} s")
         # the library on the very same (converted) inputs
         q_v, V = conv.odometry_from_msg(odom, frame_id="odom", child_frame_id="base_link")
         q_r, q_r_dot = conv.joint_state_from_msg(joints, arm_joints=topics.ARM_JOINTS,
@@ -207,12 +121,12 @@ def test_platform_controller_publishes_the_library_torque_and_survives_nan(harne
         out = lib.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]),
                           conv.platform_reference_from_msg(pref),
                           conv.arm_reference_from_msg(aref, arm_joints=topics.ARM_JOINTS))
-        np.testing.assert_allclose(_efforts(h.received["/mm/platform/wheel_effort"][stamp]), out.tau_v, rtol=1e-12,
+        np.testing.assert_allclose(_efforts(h.by_stamp("/mm/platform/wheel_effort")[stamp]), out.tau_v, rtol=1e-12,
                                    atol=1e-14)
-        V_des, V_des_dot = conv.desired_velocity_from_msg(h.received["/mm/platform/desired_velocity"][stamp])
+        V_des, V_des_dot = conv.desired_velocity_from_msg(h.by_stamp("/mm/platform/desired_velocity")[stamp])
         np.testing.assert_allclose(V_des, out.command.V_des, rtol=1e-12)
         np.testing.assert_allclose(V_des_dot, out.command.V_des_dot, rtol=1e-12)
-    assert list(h.received["/mm/platform/wheel_effort"][stamp].name) == list(topics.WHEEL_JOINTS)
+    assert list(h.by_stamp("/mm/platform/wheel_effort")[stamp].name) == list(topics.WHEEL_JOINTS)
 
     # NaN in /odom, an unknown joint name, a wrong-length reference: rejected and counted, no command
     stamp = int(round(5.004 * SEC))
@@ -237,15 +151,15 @@ def test_platform_controller_publishes_the_library_torque_and_survives_nan(harne
     for topic, msg in (("/odom", _odom(q, nu, stamp2)), ("/joint_states", _joints(q, nu, stamp2)),
                        ("/mm/reference/platform", pref), ("/mm/reference/arm", aref)):
         h.pub[topic].publish(msg)
-    h.spin_until(lambda: stamp2 in h.received["/mm/platform/wheel_effort"], "wheel effort after the NaN")
-    assert stamp not in h.received["/mm/platform/wheel_effort"]
-    assert all(np.all(np.isfinite(_efforts(m))) for m in h.received["/mm/platform/wheel_effort"].values())
+    h.spin_until(lambda: stamp2 in h.by_stamp("/mm/platform/wheel_effort"), "wheel effort after the NaN")
+    assert stamp not in h.by_stamp("/mm/platform/wheel_effort")
+    assert all(np.all(np.isfinite(_efforts(m))) for m in h.by_stamp("/mm/platform/wheel_effort").values())
     diag = h.diagnostics["platform_controller"]
     assert {"V1", "V2", "V3", "W", "D_v", "ticks"} <= set(diag)
     assert float(diag["V3"]) > 0.0
 
 
-def test_arm_controller_publishes_the_library_torque_and_survives_nan(harness: Harness) -> None:
+def test_arm_controller_publishes_the_library_torque_and_survives_nan(harness: Peer) -> None:
     h = harness
     h.wait_matched(["/odom", "/joint_states", "/mm/reference/arm", "/test/desired_velocity"],
                    ["/mm/arm/joint_effort"])
@@ -260,11 +174,11 @@ def test_arm_controller_publishes_the_library_torque_and_survives_nan(harness: H
     for topic, msg in (("/joint_states", joints), ("/odom", odom), ("/mm/reference/arm", aref),
                        ("/test/desired_velocity", vel)):
         h.pub[topic].publish(msg)
-    h.spin_until(lambda: stamp in h.received["/mm/arm/joint_effort"], "arm effort")
+    h.spin_until(lambda: stamp in h.by_stamp("/mm/arm/joint_effort"), "arm effort")
     q_v, V = conv.odometry_from_msg(odom, frame_id="odom", child_frame_id="base_link")
     out = lib.compute(np.concatenate([q_v, q[3:]]), np.concatenate([V, nu[2:]]),
                       conv.arm_reference_from_msg(aref, arm_joints=topics.ARM_JOINTS), V_des, V_des_dot)
-    np.testing.assert_allclose(_efforts(h.received["/mm/arm/joint_effort"][stamp]), out.tau_r, rtol=1e-12,
+    np.testing.assert_allclose(_efforts(h.by_stamp("/mm/arm/joint_effort")[stamp]), out.tau_r, rtol=1e-12,
                                atol=1e-14)
 
     stamp_nan = int(round(12.002 * SEC))
@@ -283,12 +197,12 @@ def test_arm_controller_publishes_the_library_torque_and_survives_nan(harness: H
     for topic, msg in (("/joint_states", _joints(q, nu, stamp2)), ("/odom", _odom(q, nu, stamp2)),
                        ("/mm/reference/arm", aref), ("/test/desired_velocity", vel)):
         h.pub[topic].publish(msg)
-    h.spin_until(lambda: stamp2 in h.received["/mm/arm/joint_effort"], "arm effort after the NaN")
-    assert stamp_nan not in h.received["/mm/arm/joint_effort"]
+    h.spin_until(lambda: stamp2 in h.by_stamp("/mm/arm/joint_effort"), "arm effort after the NaN")
+    assert stamp_nan not in h.by_stamp("/mm/arm/joint_effort")
     assert {"V1", "V2", "V3", "D_r"} <= set(h.diagnostics["arm_controller"])
 
 
-def test_computed_torque_controller_publishes_both_library_torques(harness: Harness) -> None:
+def test_computed_torque_controller_publishes_both_library_torques(harness: Peer) -> None:
     h = harness
     h.wait_matched(["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
                    ["/ct/wheel_effort", "/ct/joint_effort"])
@@ -303,46 +217,46 @@ def test_computed_torque_controller_publishes_both_library_torques(harness: Harn
     for topic, msg in (("/odom", odom), ("/joint_states", joints), ("/mm/reference/platform", pref),
                        ("/mm/reference/arm", aref)):
         h.pub[topic].publish(msg)
-    h.spin_until(lambda: stamp in h.received["/ct/wheel_effort"] and stamp in h.received["/ct/joint_effort"],
+    h.spin_until(lambda: stamp in h.by_stamp("/ct/wheel_effort") and stamp in h.by_stamp("/ct/joint_effort"),
                  "computed-torque efforts")
     q_v, V = conv.odometry_from_msg(odom, frame_id="odom", child_frame_id="base_link")
     out = lib.compute(np.concatenate([q_v, q[3:]]), np.concatenate([V, nu[2:]]),
                       conv.platform_reference_from_msg(pref),
                       conv.arm_reference_from_msg(aref, arm_joints=topics.ARM_JOINTS))
-    np.testing.assert_allclose(_efforts(h.received["/ct/wheel_effort"][stamp]), out.tau_v, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(_efforts(h.received["/ct/joint_effort"][stamp]), out.tau_r, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(_efforts(h.by_stamp("/ct/wheel_effort")[stamp]), out.tau_v, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(_efforts(h.by_stamp("/ct/joint_effort")[stamp]), out.tau_r, rtol=1e-12, atol=1e-14)
     # /diagnostics comes every 50 ticks or from the node's 1 s idle timer: wait for it.
     h.spin_until(lambda: "computed_torque_controller" in h.diagnostics, "computed-torque diagnostics")
     assert {"e_x", "e_phi", "e_q3", "ticks"} <= set(h.diagnostics["computed_torque_controller"])
 
 
-def test_trajectory_generator_publishes_the_reference_of_each_clock_tick_until_the_end(harness: Harness) -> None:
+def test_trajectory_generator_publishes_the_reference_of_each_clock_tick_until_the_end(harness: Peer) -> None:
     h = harness
     h.wait_matched(["/clock"], ["/gen/platform", "/gen/arm"])
     for t in (1.5, 1.502):
         stamp = int(round(t * SEC))
         h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(stamp)))
-        h.spin_until(lambda: stamp in h.received["/gen/platform"] and stamp in h.received["/gen/arm"],
+        h.spin_until(lambda: stamp in h.by_stamp("/gen/platform") and stamp in h.by_stamp("/gen/arm"),
                      f"references at {t} s")
         ref = TRAJ.reference(t)
-        p = conv.platform_reference_from_msg(h.received["/gen/platform"][stamp])
+        p = conv.platform_reference_from_msg(h.by_stamp("/gen/platform")[stamp])
         np.testing.assert_allclose([p.x_r, p.y_r, p.phi_r, p.v_r, p.w_r, p.v_r_dot, p.w_r_dot],
                                    [ref.platform.x_r, ref.platform.y_r, ref.platform.phi_r, ref.platform.v_r,
                                     ref.platform.w_r, ref.platform.v_r_dot, ref.platform.w_r_dot],
                                    rtol=1e-12, atol=1e-15)
-        a = conv.arm_reference_from_msg(h.received["/gen/arm"][stamp], arm_joints=topics.ARM_JOINTS)
+        a = conv.arm_reference_from_msg(h.by_stamp("/gen/arm")[stamp], arm_joints=topics.ARM_JOINTS)
         np.testing.assert_allclose(a.q_r_des_ddot, ref.arm.q_r_des_ddot, rtol=1e-12, atol=1e-15)
     h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(SEC)))  # goes back in time: rejected
     h.spin_until(lambda: h.counter("trajectory_generator", "rejected./clock") >= 1, "clock rejection")
     # walk the clock to the end: a /clock jumping more than 1 s ahead is rejected as from the far future
     for stamp in range(2 * SEC, 40 * SEC + 1, SEC // 2):
         h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(stamp)))
-        h.spin_until(lambda: stamp in h.received["/gen/platform"], f"references at {stamp} ns")
+        h.spin_until(lambda: stamp in h.by_stamp("/gen/platform"), f"references at {stamp} ns")
     end = 41 * SEC
     h.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(end)))
     h.spin_until(lambda: h.diagnostic_messages.get("trajectory_generator", "").startswith("finished"),
                  "the finished status")
-    assert end not in h.received["/gen/platform"]
+    assert end not in h.by_stamp("/gen/platform")
 
 
 @pytest.mark.parametrize(("args", "expected"), [

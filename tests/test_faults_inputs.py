@@ -21,62 +21,35 @@ import math
 import os
 import subprocess
 import sys
-import time
-from collections import defaultdict
 from collections.abc import Callable, Iterator
 from copy import deepcopy
 from typing import Any
 
 import numpy as np
 import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
-from mm_bringup.processes import find_executable, lease_domain
+from mm_bringup.processes import lease_domain
 from mm_control import conversions as conv
 from mm_control.nodes.common import MAX_FUTURE_NS
 from mm_control.trajectory import load_trajectory
 from mm_description import topics
-from node_processes import stop
+from node_processes import start, stop
+from peer import CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, DESIRED_VELOCITY, Peer
 
-# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
-QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-TIMEOUT_S = 30.0  # upper bound to wait for a message; a failure, never a timing assertion
 SEC = 1_000_000_000
 DT = 2_000_000
 TRAJ = load_trajectory("paper")
 FAR_FUTURE_NS = 100 * SEC
 assert FAR_FUTURE_NS > MAX_FUTURE_NS
 
-DESIRED_VELOCITY = "/test/desired_velocity"
-NODES: dict[str, list[str]] = {  # outputs remapped so that the nodes do not feed each other
-    "platform_controller": [],
-    "arm_controller": [f"desired_velocity_topic:={DESIRED_VELOCITY}"],
-    "computed_torque_controller": ["wheel_effort_topic:=/ct/wheel_effort", "joint_effort_topic:=/ct/joint_effort"],
-    "trajectory_generator": ["platform_reference_topic:=/gen/platform", "arm_reference_topic:=/gen/arm",
-                             "end_effector_topic:=/gen/end_effector"],
-}
 INPUTS: dict[str, list[str]] = {
     "platform_controller": ["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
     "arm_controller": ["/odom", "/joint_states", "/mm/reference/arm", DESIRED_VELOCITY],
     "computed_torque_controller": ["/odom", "/joint_states", "/mm/reference/platform", "/mm/reference/arm"],
 }
-OUTPUTS: dict[str, type] = {
-    "/mm/platform/wheel_effort": JointState, "/mm/platform/desired_velocity": MultiDOFJointTrajectory,
-    "/mm/arm/joint_effort": JointState, "/ct/wheel_effort": JointState, "/ct/joint_effort": JointState,
-    "/gen/platform": MultiDOFJointTrajectory, "/gen/arm": JointTrajectory,
-}
-TYPES: dict[str, type] = {"/odom": Odometry, "/joint_states": JointState, "/mm/reference/platform":
-                          MultiDOFJointTrajectory, "/mm/reference/arm": JointTrajectory,
-                          DESIRED_VELOCITY: MultiDOFJointTrajectory, "/clock": Clock}
 
 
 def numbers(msg: Any) -> list[float]:
@@ -92,50 +65,6 @@ def numbers(msg: Any) -> list[float]:
         for name in msg.get_fields_and_field_types():
             out += numbers(getattr(msg, name))
     return out
-
-
-class Peer:
-    """A test node on its own domain that plays every peer of the nodes under test."""
-
-    def __init__(self, domain: int, publishers: dict[str, type], subscriptions: dict[str, type]) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node("faults_peer", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.received: dict[str, list[Any]] = defaultdict(list)
-        self.diagnostics: dict[str, dict[str, str]] = {}
-        self.diagnostic_values_seen: list[str] = []
-        for topic, kind in subscriptions.items():
-            self.node.create_subscription(kind, topic, self._collector(topic), QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, DIAG_QOS)
-        self.pub = {t: self.node.create_publisher(k, t, QOS) for t, k in publishers.items()}
-
-    def _collector(self, topic: str) -> Callable[[Any], None]:
-        return self.received[topic].append
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
-            self.diagnostic_values_seen += [kv.value for kv in status.values]
-
-    def stamps(self, topic: str) -> set[int]:
-        return {conv.stamp_to_ns(m.header.stamp) for m in self.received[topic]}
-
-    def spin_until(self, predicate: Callable[[], bool], what: str) -> None:
-        deadline = time.monotonic() + TIMEOUT_S
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out waiting for {what}; diagnostics: {self.diagnostics}")
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def counter(self, node: str, key: str) -> int:
-        return int(self.diagnostics.get(node, {}).get(key, "0"))
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 # ------------------------------------------------------------------------------- good messages
@@ -220,14 +149,8 @@ def control() -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str]]]]:
 
 
 def _control(domain: int) -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str]]]]:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    procs = {}
-    for name, remaps in NODES.items():
-        args = [find_executable(name), "--ros-args", "-p", "diagnostics_period:=1"]
-        for r in remaps:
-            args += ["-p", r]
-        procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    peer = Peer(domain, TYPES, OUTPUTS)
+    procs = start(CONTROL_NODES, domain)
+    peer = Peer("faults_peer", domain, CONTROL_INPUTS, CONTROL_OUTPUTS)
     try:
         yield peer, procs
     finally:
@@ -246,20 +169,20 @@ def test_every_malformed_input_of_every_controller_is_rejected_counted_and_survi
     peer, procs = control
     p = peer
     # /clock: the generator's subscription and the time source of each of the four nodes
-    p.spin_until(lambda: all(p.pub[t].get_subscription_count() >= 1 for t in TYPES)
+    p.spin_until(lambda: all(p.pub[t].get_subscription_count() >= 1 for t in CONTROL_INPUTS)
                  and p.pub["/clock"].get_subscription_count() >= 5
                  and all(p.node.count_publishers(t) >= 1 for t in ("/mm/platform/wheel_effort",
                                                                    "/mm/arm/joint_effort", "/ct/wheel_effort")),
                  "discovery")
     t0 = 7 * SEC
     p.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(t0)))  # the nodes' sim time: the far-future reference
-    p.spin_until(lambda: t0 in p.stamps("/gen/platform"), "references at t0")
+    p.spin_until(lambda: t0 in p.by_stamp("/gen/platform"), "references at t0")
     effort_topics = ("/mm/platform/wheel_effort", "/mm/arm/joint_effort", "/ct/wheel_effort")
 
     def tick(stamp_ns: int) -> None:
         for topic, msg in good_messages(stamp_ns).items():
             p.pub[topic].publish(msg)
-        p.spin_until(lambda: all(stamp_ns in p.stamps(t) for t in effort_topics), f"every effort at {stamp_ns} ns")
+        p.spin_until(lambda: all(stamp_ns in p.by_stamp(t) for t in effort_topics), f"every effort at {stamp_ns} ns")
 
     tick(t0)
     p.spin_until(lambda: all(p.counter(n, "ticks") >= 1 for n in INPUTS), "first diagnostics")
@@ -285,8 +208,8 @@ def test_every_malformed_input_of_every_controller_is_rejected_counted_and_survi
         assert p.counter(n, "rejected_future_stamp") == future_before[n] + len(topics_of_node), n
     tick(t1)  # every controller survived and computes the next good tick
     for topic in effort_topics:
-        assert p.stamps(topic) == {t0, t1}, topic  # nothing published for a rejected input
-    for topic in OUTPUTS:
+        assert set(p.by_stamp(topic)) == {t0, t1}, topic  # nothing published for a rejected input
+    for topic in CONTROL_OUTPUTS:
         for msg in p.received[topic]:
             assert all(math.isfinite(v) for v in numbers(msg)), (topic, msg)
     assert not {"nan", "inf", "-inf"} & {v.lower() for v in p.diagnostic_values_seen}
@@ -300,7 +223,7 @@ def test_the_trajectory_generator_rejects_clock_from_the_past_and_far_future(con
                  and p.node.count_publishers("/gen/platform") >= 1, "discovery")
     t0 = 7 * SEC + SEC // 2  # within MAX_FUTURE_NS of the previous test's /clock
     p.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(t0)))
-    p.spin_until(lambda: t0 in p.stamps("/gen/platform"), "references at t0")
+    p.spin_until(lambda: t0 in p.by_stamp("/gen/platform"), "references at t0")
     rejected = p.counter("trajectory_generator", "rejected./clock")
     future = p.counter("trajectory_generator", "rejected_future_stamp")
     for stamp in (t0 - SEC, t0, t0 + FAR_FUTURE_NS):  # past, repeated, far future
@@ -309,8 +232,8 @@ def test_the_trajectory_generator_rejects_clock_from_the_past_and_far_future(con
     assert p.counter("trajectory_generator", "rejected_future_stamp") == future + 1
     t1 = t0 + DT
     p.pub["/clock"].publish(Clock(clock=conv.ns_to_stamp(t1)))  # still tracking: the far-future clock was ignored
-    p.spin_until(lambda: t1 in p.stamps("/gen/platform"), "references after the faults")
-    assert t0 + FAR_FUTURE_NS not in p.stamps("/gen/platform")
+    p.spin_until(lambda: t1 in p.by_stamp("/gen/platform"), "references after the faults")
+    assert t0 + FAR_FUTURE_NS not in p.by_stamp("/gen/platform")
     for topic in ("/gen/platform", "/gen/arm"):
         for msg in p.received[topic]:
             assert all(math.isfinite(v) for v in numbers(msg)), topic
@@ -330,7 +253,7 @@ def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_
         args += ["-p", f"{key}:={value}"]
     proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wheel, arm = topics.WHEEL_EFFORT.name, topics.ARM_EFFORT.name
-    peer = Peer(domain, {wheel: JointState, arm: JointState},
+    peer = Peer("faults_peer", domain, {wheel: JointState, arm: JointState},
                 {"/joint_states": JointState, "/odom": Odometry, "/ground_truth/odom": Odometry,
                  "/ground_truth/joint_states": JointState})
     p = peer
