@@ -20,13 +20,14 @@ from mm_control import conversions as conv
 from mm_control.arm import ArmController
 from mm_control.gains import ARM_NODE, ArmGains, node_parameters
 from mm_control.lyapunov import V1, V2, V3
-from mm_control.nodes.common import SyncedNode, qos
+from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
 from mm_control.nodes.platform_controller import (
     ARM_REF,
     JOINTS,
     K_DESCRIPTION,
     ODOM,
     declare_robot_interface,
+    robot_state,
     subscribe_state,
 )
 from mm_control.trajectory import ArmReference
@@ -60,18 +61,14 @@ class ArmControllerNode(SyncedNode):
                                f"K_dr={np.diag(self.arm_gains.K_dr).tolist()}, armature={armature}")
 
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
-        q_v, V = inputs[ODOM]  # type: ignore[misc]
-        q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+        q, nu = robot_state(inputs)
         arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
         V_des, V_des_dot = inputs[DESIRED_VELOCITY]  # type: ignore[misc]
         try:
-            out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), arm_ref, V_des,
-                                          V_des_dot)
+            out = self.controller.compute(q, nu, arm_ref, V_des, V_des_dot)
             effort_msg = conv.fill_effort(self.effort_msg, out.tau_r, stamp_ns)
-        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
-            self.counters["failed_ticks"] += 1
-            self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",
-                                    throttle_duration_sec=2.0)
+        except TICK_ERRORS as exc:
+            self.fail_tick(stamp_ns, exc)
             return
         self.effort_pub.publish(effort_msg)
         z, r = out.z, out.errors.r

@@ -13,16 +13,20 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mm_description import topics
 from mm_description.sync import StampSync
+import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from mm_control.conversions import MessageError, diagnostics_to_msg, stamp_to_ns
+from mm_control.conversions import MessageError, diagnostics_to_msg, ns_to_s, stamp_to_ns
 
-#: Seconds between two log lines about rejected messages of one topic.
+#: Seconds between two log lines about rejected messages of one topic (and about failed ticks).
 REJECT_LOG_PERIOD_S = 2.0
+#: What a law may raise on a tick whose inputs passed every check (a singular matrix, a non-finite
+#: command; MessageError is a ValueError): the tick publishes nothing and counts as ``failed_ticks``.
+TICK_ERRORS = (ArithmeticError, np.linalg.LinAlgError, ValueError)
 #: Wall-clock seconds after which a node that published no diagnostics publishes them anyway.
 IDLE_DIAGNOSTICS_PERIOD_S = 1.0
 #: An input stamped more than this after the node's /clock is from the far future: rejected and counted
@@ -66,7 +70,8 @@ class MmNode(Node):
         self._published_since_idle_check = False
         # A node that gets no complete tick (no inputs, or only rejected ones) still reports, once per
         # second of wall time: sim time may not be running.
-        self.create_timer(IDLE_DIAGNOSTICS_PERIOD_S, self._idle_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(IDLE_DIAGNOSTICS_PERIOD_S, self._idle_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- parameters ----------------------------------------------------------------------------------
 
@@ -127,6 +132,12 @@ class MmNode(Node):
         values.update(self.monitors())
         return values
 
+    def fail_tick(self, stamp_ns: int, exc: Exception) -> None:
+        """Count a tick that publishes nothing because its law raised `exc` (one of TICK_ERRORS), and log it."""
+        self.counters["failed_ticks"] += 1
+        self.get_logger().error(f"no command at t = {ns_to_s(stamp_ns):.4f} s: {exc}",
+                                throttle_duration_sec=REJECT_LOG_PERIOD_S)
+
     def finish_tick(self, stamp_ns: int, monitors: Callable[[], dict[str, object]]) -> None:
         """Count a completed tick, keep its `monitors` for /diagnostics, publish them every diagnostics_period ticks.
 
@@ -165,7 +176,8 @@ class SyncedNode(MmNode, metaclass=ABCMeta):
 
     Subclasses call :meth:`subscribe_input` per input and implement :meth:`tick`. A message that fails its
     conversion, or whose stamp is not after the last completed tick, or lies more than MAX_FUTURE_NS after
-    /clock, or repeats a stamp, is rejected and counted under its topic; StampSync's discarded incomplete stamps are reported as ``dropped``.
+    /clock, or repeats a stamp, is rejected and counted under its topic; StampSync's discarded incomplete
+    stamps are reported as ``dropped``.
     """
 
     def __init__(self, node_name: str, inputs: Sequence[str]) -> None:

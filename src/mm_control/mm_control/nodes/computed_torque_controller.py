@@ -9,7 +9,6 @@ this node has no z or r and reports none.
 
 from __future__ import annotations
 
-import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.nodes.process import run_node
@@ -20,13 +19,14 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from mm_control import conversions as conv
 from mm_control.computed_torque import ComputedTorqueController
 from mm_control.gains import COMPUTED_TORQUE_NODE, ComputedTorqueGains, node_parameters
-from mm_control.nodes.common import SyncedNode, qos
+from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
 from mm_control.nodes.platform_controller import (
     ARM_REF,
     JOINTS,
     ODOM,
     PLATFORM_REF,
     declare_robot_interface,
+    robot_state,
     subscribe_state,
 )
 from mm_control.trajectory import ArmReference, PlatformReference
@@ -64,23 +64,20 @@ class ComputedTorqueControllerNode(SyncedNode):
         self.get_logger().info(f"ready: damping ratios Kd / (2 sqrt(Kp)) = [{zeta}], armature={armature}")
 
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
-        q_v, V = inputs[ODOM]  # type: ignore[misc]
-        q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+        q, nu = robot_state(inputs)
         platform_ref: PlatformReference = inputs[PLATFORM_REF]  # type: ignore[assignment]
         arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
         try:
-            out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), platform_ref,
-                                          arm_ref)
+            out = self.controller.compute(q, nu, platform_ref, arm_ref)
             wheel_msg = conv.fill_effort(self.wheel_msg, out.tau_v, stamp_ns)
             arm_msg = conv.fill_effort(self.arm_msg, out.tau_r, stamp_ns)
-        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
-            self.counters["failed_ticks"] += 1
-            self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",
-                                    throttle_duration_sec=2.0)
+        except TICK_ERRORS as exc:
+            self.fail_tick(stamp_ns, exc)
             return
         self.wheel_pub.publish(wheel_msg)
         self.arm_pub.publish(arm_msg)
-        self.finish_tick(stamp_ns, lambda: {"t": conv.ns_to_s(stamp_ns)} | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)})
+        self.finish_tick(stamp_ns, lambda: {"t": conv.ns_to_s(stamp_ns)}
+                         | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)})
 
 
 def main(args: list[str] | None = None) -> int:

@@ -20,7 +20,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from mm_control import conversions as conv
 from mm_control.gains import PLATFORM_NODE, ArmGains, KinematicGains, PlatformGains, node_parameters
 from mm_control.lyapunov import V1, V2, V3, W
-from mm_control.nodes.common import SyncedNode, qos
+from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
 from mm_control.platform import PlatformController
 from mm_control.trajectory import ArmReference, PlatformReference
 
@@ -47,6 +47,14 @@ def subscribe_state(node: SyncedNode, odom_frame: str, base_frame: str, arm: lis
                          lambda m: conv.odometry_from_msg(m, frame_id=odom_frame, child_frame_id=base_frame))
     node.subscribe_input(JOINTS, JointState, "joint_states_topic", topics.JOINT_STATES,
                          lambda m: conv.joint_state_from_msg(m, arm_joints=arm, wheel_joints=wheels))
+
+
+def robot_state(inputs: dict[str, object]) -> tuple[np.ndarray, np.ndarray]:
+    """q = [x, y, phi, q1, q2, q3] [m, rad] and nu = [v, w, q1_dot, q2_dot, q3_dot] [m/s, rad/s] of a tick's
+    /odom and /joint_states inputs (names ODOM, JOINTS)."""
+    q_v, V = inputs[ODOM]  # type: ignore[misc]
+    q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+    return np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot])
 
 
 class PlatformControllerNode(SyncedNode):
@@ -85,22 +93,18 @@ class PlatformControllerNode(SyncedNode):
                                f"K_dv={self.platform_gains.K_dv.tolist()}, armature={armature}")
 
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
-        q_v, V = inputs[ODOM]  # type: ignore[misc]
-        q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+        q, nu = robot_state(inputs)
         platform_ref: PlatformReference = inputs[PLATFORM_REF]  # type: ignore[assignment]
         arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
         try:
-            out = self.controller.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]), platform_ref,
-                                          arm_ref)
+            out = self.controller.compute(q, nu, platform_ref, arm_ref)
             if not (np.all(np.isfinite(out.command.V_des)) and np.all(np.isfinite(out.command.V_des_dot))):
                 raise conv.MessageError(f"V_des = {out.command.V_des}, V_des_dot = {out.command.V_des_dot}")
             velocity_msg = conv.fill_desired_velocity(self.velocity_msg, out.command.V_des, out.command.V_des_dot,
                                                       stamp_ns)
             effort_msg = conv.fill_effort(self.effort_msg, out.tau_v, stamp_ns)
-        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:  # MessageError is a ValueError
-            self.counters["failed_ticks"] += 1
-            self.get_logger().error(f"no command at t = {conv.ns_to_s(stamp_ns):.4f} s: {exc}",
-                                    throttle_duration_sec=2.0)
+        except TICK_ERRORS as exc:
+            self.fail_tick(stamp_ns, exc)
             return
         self.velocity_pub.publish(velocity_msg)
         self.effort_pub.publish(effort_msg)
