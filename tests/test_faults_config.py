@@ -144,3 +144,14 @@ def test_a_duration_outside_the_trajectory_exits_2_naming_the_range(
     out = tmp_path / "never"
     _expect_exit_2(RunOptions(duration_s=duration, out=out, progress=False), out,
                    ["--duration", f"{duration:g}", "(0, 40] s", "'paper'"], capsys)
+
+
+def test_an_out_directory_holding_a_bag_exits_2_before_starting_any_node(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "earlier_run"
+    (out / "bag").mkdir(parents=True)
+    (out / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n", encoding="utf-8")
+    assert main_run(RunOptions(out=out, progress=False)) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and str(out) in err and "without a recorded bag" in err, err
+    assert sorted(p.name for p in out.iterdir()) == ["bag"]  # nothing written, nothing started

@@ -147,6 +147,9 @@ def prepare(options: RunOptions) -> PreparedRun:
     rate = float(params["bridge"]["control_rate_hz"])
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
     out = options.out or Path("runs") / f"{stamp}-{options.controller.value}"
+    if (Path(out) / "bag").is_dir() and any((Path(out) / "bag").iterdir()):
+        # the recorder would refuse it after every node has started
+        raise ConfigError("--out", str(out), "a directory without a recorded bag (a new run directory)")
     domain = options.domain_id if options.domain_id is not None else _pick_domain()
     info = {"controller": options.controller.value, "trajectory": options.trajectory,
             "hardware": options.hardware, "gains": None if options.gains is None else str(options.gains),
