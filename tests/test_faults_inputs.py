@@ -301,3 +301,5 @@ def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_
         output = stop({"bridge": proc})["bridge"]
     assert proc.returncode == 0, output
     assert "Traceback" not in output, output
+    for topic in (wheel, arm):  # logged per topic: the wheels' faults do not hide the arm's
+        assert f"rejected command on {topic}: " in output, output

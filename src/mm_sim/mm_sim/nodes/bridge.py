@@ -37,6 +37,8 @@ from mm_sim.sim import Simulator, make_plant
 WHEEL, ARM = "wheel", "arm"
 #: The recorder's node name, and the prefix of its per-topic matched-publisher counts in /diagnostics.
 RECORDER, MATCHED = "recorder", "matched_publishers:"
+#: Wall seconds between two warnings of one kind (rejected commands of one topic; lockstep timeouts).
+LOG_PERIOD_S = 1.0
 
 
 def _descriptor(name: str, default: Any) -> ParameterDescriptor:
@@ -105,7 +107,7 @@ class Bridge(Node):
         self.counters: dict[str, int] = {"rejected": 0, "lockstep_timeouts": 0, "missed_ticks": 0}
         for side in (WHEEL, ARM):
             self.counters[f"rejected.{self._topic_of[side]}"] = 0
-        self._last_reject_log = -1e9
+        self._last_log: dict[str, float] = {}  # key -> time.monotonic() of its last throttled log line
         self.done = False
         #: Completed by _finish: ends main()'s spin.
         self.finished: Future = Future()
@@ -223,8 +225,8 @@ class Bridge(Node):
         if not self._waiting or self.done or time.monotonic() < self._deadline:
             return
         self.counters["lockstep_timeouts"] += 1
-        self._log_throttled(f"lockstep timeout at t = {self._tick_ns * 1e-9:.3f} s: missing "
-                            f"{sorted({WHEEL, ARM} - set(self._current))}; zero torque")
+        self._log_throttled("lockstep timeout", f"lockstep timeout at t = {self._tick_ns * 1e-9:.3f} s: "
+                            f"missing {sorted({WHEEL, ARM} - set(self._current))}; zero torque")
         self._advance(self._current.get(WHEEL), self._current.get(ARM))
 
     def _realtime_tick(self) -> None:
@@ -253,12 +255,14 @@ class Bridge(Node):
         self.counters[f"rejected.{self._topic_of[side]}"] += 1
         key = f"rejected.{reason}"
         self.counters[key] = self.counters.get(key, 0) + 1
-        self._log_throttled(f"rejected command on {self._topic_of[side]}: {text}")
+        self._log_throttled(self._topic_of[side], f"rejected command on {self._topic_of[side]}: {text}")
 
-    def _log_throttled(self, text: str) -> None:
+    def _log_throttled(self, key: str, text: str) -> None:
+        """Log `text` unless a line of the same `key` (a topic; lockstep timeouts) was logged in the last
+        LOG_PERIOD_S: one busy topic never hides another."""
         now = time.monotonic()
-        if now - self._last_reject_log >= 1.0:
-            self._last_reject_log = now
+        if now - self._last_log.get(key, -LOG_PERIOD_S) >= LOG_PERIOD_S:
+            self._last_log[key] = now
             self.get_logger().warning(text)
 
     def _on_effort(self, side: str, msg: JointState) -> None:
