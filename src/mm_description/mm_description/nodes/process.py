@@ -8,8 +8,8 @@ A signal never interrupts a callback: it completes a future, the executor return
 callbacks, and the node is destroyed normally, so its last messages and files are complete. Exit
 status: 0 when done or stopped by a signal, 2 when a parameter is invalid (the message names it).
 
-Built around three facts of rclpy 7.1.6's C++ EventsExecutor (measured here; the leak is held by
-tests/test_rclpy_events_executor.py):
+Built around three facts of rclpy 7.1.6's C++ EventsExecutor (the first and last measured here, the
+leak held by tests/test_rclpy_events_executor.py; the second read in rclpy's events_executor.cpp):
 
 - its untimed ``spin()`` and ``spin_until_future_complete()`` never dispatch these nodes' callbacks,
   and every timed call leaks (about 30 B of native memory and one Python object), so it is called in
