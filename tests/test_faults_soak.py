@@ -35,6 +35,9 @@ from mm_bringup.run import RunOptions, execute, prepare
 
 SOAK_S = float(os.environ.get("MM_SOAK_S", "40"))
 COMPOSE = os.environ.get("MM_SOAK_COMPOSE", "0") == "1"
+#: ``node.name:=value`` overrides for the run (``mm run --param``), space-separated: a knob to probe what
+#: a process's growth depends on, e.g. ``MM_SOAK_PARAMS="recorder.queue_depth:=10"``.
+PARAMS = tuple(os.environ.get("MM_SOAK_PARAMS", "").split())
 SAMPLE_S = 2.0
 #: Wall seconds of warm-up at least: the recorder's RSS ramps steeply for the first 20-30 s, then slowly.
 WARMUP_S = 30.0
@@ -88,8 +91,7 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
     sampler.start()
     try:
         result = execute(prepare(RunOptions(trajectory=str(trajectory), duration_s=SOAK_S, out=out, progress=False,
-                                            analyse=False,
-                                            compose=COMPOSE)))
+                                            analyse=False, compose=COMPOSE, overrides=PARAMS)))
     finally:
         done.set()
         sampler.join()
