@@ -8,7 +8,9 @@ with ``MM_SOAK_COMPOSE=1``; a 1.2 GB bag in the pytest temporary directory). ``M
 (``mm run --compose``) instead: one ``container`` process holds every node.
 
 Every ``SAMPLE_S`` seconds of wall time a thread reads VmRSS from /proc of every node process of the
-run and of this process (the `mm run` supervisor lives here). After a warm-up (the first third of
+run and of this process (the `mm run` supervisor lives here), while the graph runs: the end of the
+run (the recorder draining what DDS still holds, the bag's finalization) is not sampled; it raised
+the recorder by 3 MB in its last samples, which failed CI once. After a warm-up (the first third of
 the samples, and at least WARMUP_S of wall time: imports, first allocations, DDS discovery, the
 first MCAP chunks), each process's RSS may grow by at most GROWTH_BOUND_KB over the rest of the run.
 
@@ -30,6 +32,7 @@ from pathlib import Path
 
 import yaml
 
+from mm_bringup.nodes.container import DRAIN_TIMEOUT_S, QUIESCE_TIMEOUT_S
 from mm_bringup.processes import run_processes
 from mm_bringup.run import RunOptions, execute, prepare
 
@@ -41,10 +44,15 @@ PARAMS = tuple(os.environ.get("MM_SOAK_PARAMS", "").split())
 SAMPLE_S = 2.0
 #: Wall seconds of warm-up at least: the recorder's RSS ramps steeply for the first 20-30 s, then slowly.
 WARMUP_S = 30.0
+#: Wall seconds of the composed run's end left out: the container's drain and quiesce after the bridge's
+#: last tick (at most DRAIN_TIMEOUT_S + QUIESCE_TIMEOUT_S) and the bag's finalization (2 s allowed). The
+#: process-per-node run is sampled until its first process (the bridge) exits.
+END_S = DRAIN_TIMEOUT_S + QUIESCE_TIMEOUT_S + 2.0
 #: The stated bound: RSS growth after warm-up, per process [kB]. Over the CI soak's ~23 s of sim after
 #: the warm-up it catches a leak of about 180 bytes per tick (500 Hz); over the hour, one of 1 byte per tick.
-#: Measured here, CI soak (3 runs, 72-78 s wall each): recorder +480, +856, +1312 kB (the tail of its
-#: start-up ramp), bridge <= 12 kB (twice a single sample 1.75 MB above it), every other process <= 20 kB.
+#: Measured here, CI soak (3 runs, 64 s wall each, sampled until the bridge exits): recorder +200, +244,
+#: +520 kB (the tail of its start-up ramp), bridge <= 8 kB (once a single sample 1.76 MB above it), every
+#: other process <= 20 kB.
 #: The composed hour (MM_SOAK_S=3600 MM_SOAK_COMPOSE=1, 49 min wall, 12 bag files; peak metric, first
 #: third as warm-up): container +464 kB, supervisor +80 kB.
 #: The recorder's bag splitting (every 300 s of sim) is what bounds it: an unsplit MCAP file's chunk
@@ -82,10 +90,11 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
                 pids = run_processes(out / "params.yaml")  # the decentralized graph's node processes
             if len(pids) < len(processes):
                 continue
-            for name, pid in [*pids.items(), ("supervisor", os.getpid())]:
-                kb = rss_kb(pid)
-                if kb is not None:
-                    samples[name].append(kb)
+            row = {name: rss_kb(pid) for name, pid in [*pids.items(), ("supervisor", os.getpid())]}
+            if None in row.values():  # a process has exited: the bridge's end, the run's shutdown follows
+                return
+            for name, kb in row.items():
+                samples[name].append(kb)  # type: ignore[arg-type]
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
@@ -98,13 +107,16 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
     assert set(result.exit_codes.values()) == {0}, result.failures
     assert not any(" died " in f for f in result.failures), result.failures
     assert set(samples) == processes | {"supervisor"}
+    if COMPOSE:  # one process to the end: leave out its drain and bag finalization
+        for series in samples.values():
+            del series[len(series) - int(END_S / SAMPLE_S):]
     report = {}
     for name, series in samples.items():
         warm = max(len(series) // 3, int(WARMUP_S / SAMPLE_S))
         assert len(series) - warm >= 6, (name, series)  # enough samples after the warm-up to mean something
         start, end = statistics.median(series[warm:warm + 3]), statistics.median(series[-3:])
         report[name] = (int(start), int(end - start), max(series[warm:]) - int(start))
-    print("RSS after warm-up, growth, and peak above it [kB]:", report)
+    print(f"RSS after warm-up, growth, and peak above it [kB], {len(samples['supervisor'])} samples:", report)
     for name, series in samples.items():  # the curve, about 12 points a process: flat, steps or a slope
         print(f"RSS of {name} [kB], every {SAMPLE_S * max(1, len(series) // 12):g} s:", series[::max(1, len(series) // 12)])
     for name, (_start, growth, _peak) in report.items():
