@@ -113,7 +113,8 @@ def test_every_process_keeps_its_resident_memory_flat_over_a_long_lockstep_run(t
     report = {}
     for name, series in samples.items():
         warm = max(len(series) // 3, int(WARMUP_S / SAMPLE_S))
-        assert len(series) - warm >= 6, (name, series)  # enough samples after the warm-up to mean something
+        assert len(series) - warm >= 6, (f"{name}: {len(series)} samples of which {warm} warm-up: MM_SOAK_S = "
+                                         f"{SOAK_S:g} s is too short to measure a growth", series)
         start, end = statistics.median(series[warm:warm + 3]), statistics.median(series[-3:])
         report[name] = (int(start), int(end - start), max(series[warm:]) - int(start))
     print(f"RSS after warm-up, growth, and peak above it [kB], {len(samples['supervisor'])} samples:", report)
