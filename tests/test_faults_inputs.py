@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import array
 import math
-import os
 import subprocess
-import sys
 from collections.abc import Callable, Iterator
 from copy import deepcopy
 from typing import Any
@@ -245,13 +243,8 @@ def test_the_trajectory_generator_rejects_clock_from_the_past_and_far_future(con
 
 def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_bridge(ros_domain: int) -> None:
     domain = ros_domain
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    params = {"plant": "model", "hardware": "ideal", "mode": "lockstep", "lockstep_timeout_s": 0.05,
-              "duration_s": 60.0, "diagnostics_period_ticks": 1}
-    args = [sys.executable, "-m", "mm_sim.nodes.bridge", "--ros-args"]
-    for key, value in params.items():
-        args += ["-p", f"{key}:={value}"]
-    proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = start({"bridge": ["plant:=model", "hardware:=ideal", "mode:=lockstep", "lockstep_timeout_s:=0.05",
+                             "duration_s:=60.0", "diagnostics_period_ticks:=1"]}, domain, params=())["bridge"]
     wheel, arm = topics.WHEEL_EFFORT.name, topics.ARM_EFFORT.name
     peer = Peer("faults_peer", domain, {wheel: JointState, arm: JointState},
                 {"/joint_states": JointState, "/odom": Odometry, "/ground_truth/odom": Odometry,

@@ -7,15 +7,13 @@ a failure bound. Each executable's SIGINT is also what every other topic-level t
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import threading
 import time
 
 import pytest
-from mm_bringup.processes import find_executable
-from node_processes import STOP_TIMEOUT_S, stack_dump
+from node_processes import STOP_TIMEOUT_S, stack_dump, start
 
 READY_TIMEOUT_S = 60.0  # a failure bound for start-up, never a timing assertion
 #: executable, extra parameters, the log line that says it is up
@@ -28,11 +26,7 @@ NODES = {
 
 def _start(name: str, domain: int) -> tuple[subprocess.Popen[str], list[str], threading.Event, threading.Thread]:
     params, ready_text = NODES[name]
-    args = [find_executable(name), "--ros-args"]
-    for p in params:
-        args += ["-p", p]
-    proc = subprocess.Popen(args, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc = start({name: params}, domain, params=())[name]
     lines: list[str] = []
     ready = threading.Event()
 

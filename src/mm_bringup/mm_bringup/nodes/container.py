@@ -82,15 +82,14 @@ def make_node(name: str) -> Node:
 
 
 class Container:
-    """The hosted nodes, in start order, on one EventsExecutor; `stop` completes on SIGINT/SIGTERM."""
+    """The hosted nodes, in start order, on one EventsExecutor; `signals.stop` completes on SIGINT/SIGTERM."""
 
     def __init__(self) -> None:
         self.nodes: dict[str, Node] = {}
         self.executor = EventsExecutor()
-        # Installed after the executor is constructed (mm_description.nodes.process): `stop` completes on the
-        # first SIGINT/SIGTERM, `abort` on a second one (no more waiting for the recorder).
+        # Installed after the executor is constructed (mm_description.nodes.process): `signals.stop` completes
+        # on the first SIGINT/SIGTERM, `signals.abort` on a second one (no more waiting for the recorder).
         self.signals = StopSignals().install()
-        self.stop, self.abort = self.signals.stop, self.signals.abort
 
     def add(self, name: str) -> None:
         """Construct node `name` (its parameters come from the process's --ros-args) and add it."""
@@ -99,15 +98,16 @@ class Container:
         self.executor.add_node(node)
 
     def spin_until(self, done: Future) -> bool:
-        """Dispatch callbacks until `done` or `stop` completes; True if `done`."""
-        spin_until(self.executor, next(iter(self.nodes.values()), None), [done, self.stop])
+        """Dispatch callbacks until `done` or `signals.stop` completes; True if `done`."""
+        spin_until(self.executor, next(iter(self.nodes.values()), None), [done, self.signals.stop])
         return done.done()
 
     def run(self) -> None:
         """Spin until the hosted bridge is done (or, without a bridge, until stopped); then let a hosted
         recorder take every message of the run and whatever DDS has delivered to it."""
         bridge, recorder = self.nodes.get("bridge"), self.nodes.get("recorder")
-        finished = self.spin_until(self.stop if bridge is None else bridge.finished)  # type: ignore[attr-defined]
+        done = self.signals.stop if bridge is None else bridge.finished  # type: ignore[attr-defined]
+        finished = self.spin_until(done)
         if recorder is None:
             return
         if finished and bridge is not None:
@@ -121,11 +121,11 @@ class Container:
         realtime = self.nodes["bridge"].cfg.mode.value == "realtime"  # type: ignore[attr-defined]
         expected = per_tick_topics(controller, realtime=realtime)
         deadline = time.monotonic() + DRAIN_TIMEOUT_S
-        while not self.stop.done() and time.monotonic() < deadline:
+        while not self.signals.stop.done() and time.monotonic() < deadline:
             counts = recorder.counts  # type: ignore[attr-defined]
             if all(counts.get(t, 0) >= ticks for t in expected):
                 return
-            self.executor.spin_until_future_complete(self.stop, timeout_sec=0.01)
+            self.executor.spin_until_future_complete(self.signals.stop, timeout_sec=0.01)
         counts = recorder.counts  # type: ignore[attr-defined]
         short = {t: counts.get(t, 0) for t in expected if counts.get(t, 0) < ticks}
         if short:
@@ -136,12 +136,12 @@ class Container:
         signal): the messages DDS delivered before the end, such as the nodes' last /diagnostics."""
         deadline = time.monotonic() + QUIESCE_TIMEOUT_S
         before = -1
-        while not self.abort.done() and time.monotonic() < deadline:
+        while not self.signals.abort.done() and time.monotonic() < deadline:
             total = sum(recorder.counts.values())  # type: ignore[attr-defined]
             if total == before:
                 return
             before = total
-            self.executor.spin_until_future_complete(self.abort, timeout_sec=QUIET_S)
+            self.executor.spin_until_future_complete(self.signals.abort, timeout_sec=QUIET_S)
 
     def close(self) -> None:
         """Destroy every node, last started first (the recorder finalizes its bag last)."""
