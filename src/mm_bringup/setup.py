@@ -2,7 +2,7 @@
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import find_namespace_packages, setup
 
 package_name = "mm_bringup"
 
@@ -12,7 +12,8 @@ setup(
     description="Process orchestration, MCAP recording, replay and analysis for the mm workspace.",
     license="Apache-2.0",
     python_requires=">=3.10",
-    packages=find_packages(exclude=["test"]),
+    # Namespace discovery: the data folders (urdf/, config/, ...) are part of the package, not stray packages.
+    packages=find_namespace_packages(include=[package_name, f"{package_name}.*"], exclude=["*.__pycache__"]),
     include_package_data=True,
     package_data={package_name: ["config/*", "config/studies/*", "launch/*"]},
     data_files=[
@@ -24,7 +25,8 @@ setup(
     ],
     # A ROS 2 install provides these through package.xml (rosdep); pip users get them here.
     install_requires=["setuptools"],
-    extras_require={"pip": ["numpy", "PyYAML", "matplotlib", "mcap", "rosbags", "ray", "scipy", "pyarrow", "optuna", "mm_description", "mm_control", "mm_sim"]},
+    # `colcon test` runs pytest only for packages that declare it as a test dependency.
+    extras_require={"test": ["pytest"], "pip": ["numpy", "PyYAML", "matplotlib", "mcap", "rosbags", "ray", "scipy", "pyarrow", "optuna", "mm_description", "mm_control", "mm_sim"]},
     zip_safe=False,
     entry_points={"console_scripts": ["mm = mm_bringup.cli:main", "recorder = mm_bringup.nodes.recorder:main", "replay = mm_bringup.nodes.replay:main",
                                         "container = mm_bringup.nodes.container:main"]},

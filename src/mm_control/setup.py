@@ -2,7 +2,7 @@
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import find_namespace_packages, setup
 
 package_name = "mm_control"
 
@@ -12,7 +12,8 @@ setup(
     description="Decentralized trajectory-tracking controllers of Fareh et al. (2019) and their rclpy nodes.",
     license="Apache-2.0",
     python_requires=">=3.10",
-    packages=find_packages(exclude=["test"]),
+    # Namespace discovery: the data folders (urdf/, config/, ...) are part of the package, not stray packages.
+    packages=find_namespace_packages(include=[package_name, f"{package_name}.*"], exclude=["*.__pycache__"]),
     include_package_data=True,
     package_data={package_name: ["trajectories/*", "config/*"]},
     data_files=[
@@ -23,7 +24,8 @@ setup(
     ],
     # A ROS 2 install provides these through package.xml (rosdep); pip users get them here.
     install_requires=["setuptools"],
-    extras_require={"pip": ["numpy", "PyYAML", "mm_description"]},
+    # `colcon test` runs pytest only for packages that declare it as a test dependency.
+    extras_require={"test": ["pytest"], "pip": ["numpy", "PyYAML", "mm_description"]},
     zip_safe=False,
     entry_points={
         "console_scripts": [
