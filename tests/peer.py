@@ -23,8 +23,8 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from mm_control import conversions as conv
 
-# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
-QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The contract's QoS (mm_description.topics): reliable and volatile.
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 #: Upper bound to wait for a message [s]: a failure, never a timing assertion.
 TIMEOUT_S = 30.0

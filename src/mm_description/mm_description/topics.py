@@ -48,18 +48,20 @@ class Topic:
     that publishes it. `depth`: history depth (reliable, keep-last). `durability`: see
     :class:`Durability`.
 
-    The per-tick topics are TRANSIENT_LOCAL on both sides: a writer that sees its reader matched
-    does not mean the reader has matched the writer yet, so the first ticks of a lockstep run could
-    otherwise be lost (seen here: 1 run in 3, and up to 460 ticks when a reader matched seconds
-    late). With transient-local history of `depth` = 500 ticks (1 s at 500 Hz) the reader gets
-    them on matching. Volatile subscribers (``ros2 topic echo``, rclpy's /clock listener) still match.
+    Every topic is reliable and keep-last, so any ROS peer with the default QoS (reliable, volatile)
+    publishes to and subscribes from the graph. The per-tick topics are VOLATILE: a late subscriber
+    (``ros2 topic echo``) gets no burst of old ticks. `depth` is the reliability buffer of each writer and
+    reader (500 ticks = 1 s at 500 Hz), not a history replayed to late joiners. Only /robot_description is
+    TRANSIENT_LOCAL, as a latched topic. The first tick is not lost to discovery by another means: before
+    it, the bridge waits until every node of the run reports its subscriptions matched with every writer
+    of the graph (docs/design.md, start-up).
     """
 
     name: str
     type: str
     publisher: str
     depth: int = 500
-    durability: Durability = Durability.TRANSIENT_LOCAL
+    durability: Durability = Durability.VOLATILE
 
 
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "bridge")
@@ -102,6 +104,10 @@ ALL: tuple[Topic, ...] = (
     DIAGNOSTICS,
     ROBOT_DESCRIPTION,
 )
+
+#: Prefix of the /diagnostics keys in which a node reports, per topic it subscribes, how many writers its
+#: reader has matched (``matched_publishers:/odom`` = "1"). The bridge's first tick waits for them.
+MATCHED_PUBLISHERS = "matched_publishers:"
 
 #: Joint names as they appear in the URDF and in every JointState of the graph.
 WHEEL_JOINTS: tuple[str, str] = ("wheel_right_joint", "wheel_left_joint")

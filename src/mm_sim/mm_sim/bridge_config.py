@@ -64,6 +64,10 @@ PARAMETERS: dict[str, Spec] = {
                               "is the recorder) have a subscriber and the recorder's /diagnostics report its "
                               "subscriptions matched with every publisher in the graph, so a recorded run starts "
                               "with its first tick"),
+    "wait_for_nodes": Spec("with wait_for_graph: nodes whose /diagnostics must report each of their subscriptions "
+                           "matched with every publisher of its topic in the graph before the first tick (the "
+                           "contract's topics are volatile: a reader that matches a writer late misses its "
+                           "first messages)"),
     "diagnostics_period_ticks": Spec("publish /diagnostics every this many ticks [-]", 1, 1e9),
     "publish_robot_description": Spec("publish the URDF on robot_description_topic (transient local)"),
     "joint_states_topic": Spec("sensor_msgs/JointState out: wheels (encoders) and arm (servos)"),
@@ -97,6 +101,7 @@ class BridgeConfig:
     K_dr: tuple[float, ...] = K_DR_PAPER
     wait_for_graph: bool = True
     wait_for_recorder: bool = False
+    wait_for_nodes: tuple[str, ...] = ()
     diagnostics_period_ticks: int = 250
     publish_robot_description: bool = True
     joint_states_topic: str = topics.JOINT_STATES.name
@@ -157,6 +162,8 @@ class BridgeConfig:
         for name in ("q0", "K_dr"):
             if name in kwargs:
                 kwargs[name] = tuple(float(v) for v in kwargs[name])
+        if "wait_for_nodes" in kwargs:
+            kwargs["wait_for_nodes"] = tuple(str(v) for v in kwargs["wait_for_nodes"] or ())
         unknown = set(kwargs) - set(PARAMETERS)
         if unknown:
             raise ConfigError(sorted(unknown)[0], kwargs[sorted(unknown)[0]], "a bridge parameter")

@@ -310,7 +310,7 @@ class Recorder(Node):
             hardware_id="",
             values=[KeyValue(key=topic, value=str(count)) for topic, count in counts.items()]
             + [
-                KeyValue(key=f"matched_publishers:{name}", value=str(subscription.get_publisher_count()))
+                KeyValue(key=f"{topics.MATCHED_PUBLISHERS}{name}", value=str(subscription.get_publisher_count()))
                 for name, subscription in self._raw_subscriptions
             ]
             + [

@@ -19,6 +19,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from mm_control.conversions import MessageError, diagnostics_to_msg, ns_to_s, stamp_to_ns
 
@@ -29,6 +30,9 @@ REJECT_LOG_PERIOD_S = 2.0
 TICK_ERRORS = (ArithmeticError, np.linalg.LinAlgError, ValueError)
 #: Wall-clock seconds after which a node that published no diagnostics publishes them anyway.
 IDLE_DIAGNOSTICS_PERIOD_S = 1.0
+#: Wall-clock seconds between two checks, before the first tick, of the readers' matched writers: a change is
+#: reported at once, since the bridge's first tick waits for it.
+MATCH_CHECK_PERIOD_S = 0.05
 #: An input stamped more than this after the node's /clock is from the far future: rejected and counted
 #: (``rejected_future_stamp``) [ns]. In lockstep an input is at most one tick ahead of /clock.
 MAX_FUTURE_NS = 1_000_000_000
@@ -68,10 +72,14 @@ class MmNode(Node):
             DiagnosticArray, self.declare_topic("diagnostics_topic", topics.DIAGNOSTICS), qos(topics.DIAGNOSTICS))
         self.last_stamp_ns = 0
         self._published_since_idle_check = False
+        #: (topic name, subscription) of every input, for the matched-writer counts in /diagnostics.
+        self.inputs: list[tuple[str, Subscription]] = []
+        self._reported_matches: tuple[int, ...] = ()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         # A node that gets no complete tick (no inputs, or only rejected ones) still reports, once per
         # second of wall time: sim time may not be running.
-        self.create_timer(IDLE_DIAGNOSTICS_PERIOD_S, self._idle_diagnostics,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(IDLE_DIAGNOSTICS_PERIOD_S, self._idle_diagnostics, clock=steady)
+        self._match_timer = self.create_timer(MATCH_CHECK_PERIOD_S, self._report_new_matches, clock=steady)
 
     # -- parameters ----------------------------------------------------------------------------------
 
@@ -113,6 +121,10 @@ class MmNode(Node):
         return [str(v) for v in self._declare(name, list(default), ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, description=description))]
 
+    def subscribe(self, msg_type: type, name: str, callback: Callable[[Any], None], topic: topics.Topic) -> None:
+        """Subscribe `callback` to `name` with `topic`'s contract QoS; its matched writers are reported."""
+        self.inputs.append((name, self.create_subscription(msg_type, name, callback, qos(topic))))
+
     # -- rejections and diagnostics ----------------------------------------------------------------
 
     def reject(self, topic: str, reason: str) -> None:
@@ -130,6 +142,7 @@ class MmNode(Node):
         values.update({f"rejected.{t}": n for t, n in sorted(self.rejected.items())})
         values.update(sorted(self.counters.items()))
         values.update(self.monitors())
+        values.update({f"{topics.MATCHED_PUBLISHERS}{name}": sub.get_publisher_count() for name, sub in self.inputs})
         return values
 
     def fail_tick(self, stamp_ns: int, exc: Exception) -> None:
@@ -165,6 +178,15 @@ class MmNode(Node):
         """The status message of a diagnostics report sent while no tick completes."""
         return "waiting for a complete set of inputs"
 
+    def _report_new_matches(self) -> None:
+        if self.counters["ticks"]:
+            self._match_timer.cancel()
+            return
+        matches = tuple(sub.get_publisher_count() for _, sub in self.inputs)
+        if matches != self._reported_matches:
+            self._reported_matches = matches
+            self.publish_diagnostics(self.last_stamp_ns, message=self.idle_message())
+
     def _idle_diagnostics(self) -> None:
         if not self._published_since_idle_check:
             self.publish_diagnostics(self.last_stamp_ns, message=self.idle_message())
@@ -198,7 +220,7 @@ class SyncedNode(MmNode, metaclass=ABCMeta):
                 return
             self._put(name, stamp_to_ns(msg.header.stamp), value)
 
-        self.create_subscription(msg_type, self.topic_of[name], callback, qos(topic))
+        self.subscribe(msg_type, self.topic_of[name], callback, topic)
 
     def _put(self, name: str, stamp_ns: int, value: object) -> None:
         last = self.sync.last_released

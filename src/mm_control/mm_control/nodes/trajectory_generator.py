@@ -48,7 +48,7 @@ class TrajectoryGeneratorNode(MmNode):
         self.platform_msg = conv.platform_reference_msg(frame_id=self.odom_frame)  # filled at every tick
         self.arm_msg = conv.arm_reference_msg(arm_joints=self.arm_joints)
         self.ee_msg = conv.end_effector_msg(frame_id=self.odom_frame)
-        self.create_subscription(Clock, self.clock_topic, self.on_clock, qos(topics.CLOCK))
+        self.subscribe(Clock, self.clock_topic, self.on_clock, topics.CLOCK)
         self.last_clock_ns: int | None = None
         self.finished = False
         self.get_logger().info(f"ready: trajectory {self.trajectory.name!r} from {self.trajectory.source}, "

@@ -1,6 +1,6 @@
 """The bridge node: the simulated robot (plant + hardware + radio) on the ROS graph.
 
-Publishes /clock, /joint_states, /odom, /ground_truth/odom, /robot_description (transient local),
+Publishes /clock, /joint_states, /odom, /ground_truth/odom, /robot_description (latched: transient local),
 /diagnostics; subscribes /mm/platform/wheel_effort and /mm/arm/joint_effort (layouts in
 :mod:`mm_description.topics`). All maths lives in :mod:`mm_sim.sim`; this shell converts messages
 (:mod:`mm_sim.conversions`) and runs the clock. Lockstep protocol and parameters: the README.
@@ -18,6 +18,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -37,8 +38,8 @@ from mm_sim.rate import control_rate_warning
 from mm_sim.sim import Simulator, make_plant
 
 WHEEL, ARM = "wheel", "arm"
-#: The recorder's node name, and the prefix of its per-topic matched-publisher counts in /diagnostics.
-RECORDER, MATCHED = "recorder", "matched_publishers:"
+#: The recorder's node name.
+RECORDER = "recorder"
 #: Wall seconds between two warnings of one kind (rejected commands of one topic; lockstep timeouts).
 LOG_PERIOD_S = 1.0
 
@@ -66,6 +67,10 @@ class Bridge(Node):
             default = getattr(defaults, name)
             if hasattr(default, "value"):
                 default = default.value
+            if name == "wait_for_nodes":  # an empty list has no ROS type of its own
+                value = self.declare_parameter(name, Parameter.Type.STRING_ARRAY, _descriptor(name, default)).value
+                values[name] = value or ()
+                continue
             if isinstance(default, tuple):
                 default = [float(v) for v in default]
             values[name] = self.declare_parameter(name, default, _descriptor(name, default)).value
@@ -98,10 +103,11 @@ class Bridge(Node):
         if cfg.publish_robot_description:
             self.pub_urdf = self.create_publisher(String, cfg.robot_description_topic, qos(topics.ROBOT_DESCRIPTION))
             self.pub_urdf.publish(String(data=generate_urdf(self.hw.robot)))
-        self.create_subscription(JointState, cfg.wheel_effort_topic, lambda m: self._on_effort(WHEEL, m),
-                                 qos(topics.WHEEL_EFFORT))
-        self.create_subscription(JointState, cfg.arm_effort_topic, lambda m: self._on_effort(ARM, m),
-                                 qos(topics.ARM_EFFORT))
+        self._effort_subs = (
+            self.create_subscription(JointState, cfg.wheel_effort_topic, lambda m: self._on_effort(WHEEL, m),
+                                     qos(topics.WHEEL_EFFORT)),
+            self.create_subscription(JointState, cfg.arm_effort_topic, lambda m: self._on_effort(ARM, m),
+                                     qos(topics.ARM_EFFORT)))
         self._names = {WHEEL: topics.WHEEL_JOINTS, ARM: topics.ARM_JOINTS}
         self._topic_of = {WHEEL: cfg.wheel_effort_topic, ARM: cfg.arm_effort_topic}
         self._msg_joints, self._msg_odom, self._msg_truth = conv.joint_state(), conv.odometry(), conv.odometry()
@@ -122,11 +128,13 @@ class Bridge(Node):
         self._deadline = 0.0
         self._started = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        #: With wait_for_recorder: the recorder's matched-publisher count per topic (its last /diagnostics).
-        self._recorder_matches: dict[str, str] | None = None
-        if cfg.wait_for_recorder:
-            self._recorder_status_sub = self.create_subscription(
-                conv.DiagnosticArray, cfg.diagnostics_topic, self._on_recorder_status,
+        #: The nodes the first tick waits for (wait_for_nodes, and the recorder with wait_for_recorder).
+        self._awaited = set(cfg.wait_for_nodes) | ({RECORDER} if cfg.wait_for_recorder else set())
+        #: Each awaited node's matched-publisher count per topic (its last /diagnostics).
+        self._matches: dict[str, dict[str, str]] = {}
+        if self._awaited:
+            self._status_sub = self.create_subscription(
+                conv.DiagnosticArray, cfg.diagnostics_topic, self._on_status,
                 QoSProfile(depth=topics.DIAGNOSTICS.depth, reliability=ReliabilityPolicy.RELIABLE))
         self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
         self._watch_timer = None
@@ -140,27 +148,29 @@ class Bridge(Node):
 
     def _graph_ready(self) -> bool:
         c = self.cfg
-        return (self.count_publishers(c.wheel_effort_topic) > 0 and self.count_publishers(c.arm_effort_topic) > 0
+        return (all(0 < sub.get_publisher_count() >= self.count_publishers(sub.topic_name)
+                    for sub in self._effort_subs)
                 and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0
                 and (not c.wait_for_recorder or (self.pub_truth.get_subscription_count() > 0
-                                                 and self.pub_truth_joints.get_subscription_count() > 0
-                                                 and self._recorder_matched())))
+                                                 and self.pub_truth_joints.get_subscription_count() > 0))
+                and all(self._node_matched(node) for node in self._awaited))
 
-    def _on_recorder_status(self, msg: conv.DiagnosticArray) -> None:
+    def _on_status(self, msg: conv.DiagnosticArray) -> None:
+        prefix = topics.MATCHED_PUBLISHERS
         for status in msg.status:
-            if status.name == RECORDER:
-                self._recorder_matches = {kv.key[len(MATCHED):]: kv.value for kv in status.values
-                                          if kv.key.startswith(MATCHED)}
+            if status.name in self._awaited:
+                self._matches[status.name] = {kv.key[len(prefix):]: kv.value for kv in status.values
+                                              if kv.key.startswith(prefix)}
 
-    def _recorder_matched(self) -> bool:
-        """Whether the recorder's last /diagnostics reports, for every topic it records that has publishers in
-        the graph, a subscription matched with all of them. Discovery is asymmetric: a writer that sees the
-        recorder's reader does not mean the reader has matched the writer, and a reader matched after more
-        than a writer's transient-local depth of ticks loses the first ones (/diagnostics and the URDF, which
-        are not per tick, are not waited for)."""
-        if self._recorder_matches is None:
+    def _node_matched(self, node: str) -> bool:
+        """Whether `node`'s last /diagnostics reports, for every topic it subscribes that has publishers in the
+        graph, a reader matched with all of them. Discovery is asymmetric: a writer that sees a reader does not
+        mean the reader has matched the writer, and a volatile reader misses what was written before
+        (/diagnostics and the URDF, which are not per tick, are not waited for)."""
+        matches = self._matches.get(node)
+        if matches is None:
             return False
-        for topic, matched in self._recorder_matches.items():
+        for topic, matched in matches.items():
             if topic in (self.cfg.diagnostics_topic, self.cfg.robot_description_topic):
                 continue
             if not matched.isdigit() or int(matched) < self.count_publishers(topic):
@@ -172,8 +182,8 @@ class Bridge(Node):
             return
         self._started = True
         self._start_timer.cancel()
-        if self.cfg.wait_for_recorder:  # only the start waits for the recorder's reports
-            self.destroy_subscription(self._recorder_status_sub)
+        if self._awaited:  # only the start waits for the nodes' reports
+            self.destroy_subscription(self._status_sub)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.cfg.mode is Mode.LOCKSTEP:
             period = min(0.01, self.cfg.lockstep_timeout_s / 4.0)
