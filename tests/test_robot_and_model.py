@@ -67,6 +67,11 @@ def mm_run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     (("--model", "m1=-1"), ("--model.m1", "> 0")),
     (("--model", "mass_scale=0"), ("--model.mass_scale", "a scale > 0")),
     (("--robot", "no_such_file.yaml"), ("--robot", "KEY=VALUE")),
+    # Options checked against the ranges the bridge declares, before any node starts.
+    (("--control-rate", "0"), ("--control-rate", "[1, 10000]")),
+    (("--control-rate", "1e9"), ("--control-rate", "[1, 10000]")),
+    (("--seed", "-1"), ("--seed", "[0, 2147483647]")),
+    (("--param", "bridge.physics_rate_hz:=750"), ("--param bridge.physics_rate_hz", "whole multiple")),
 ])
 def test_a_bad_override_exits_2_before_any_node_starts(tmp_path: Path, args: tuple[str, ...],
                                                        names: tuple[str, ...]) -> None:

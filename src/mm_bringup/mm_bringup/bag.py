@@ -127,7 +127,7 @@ class BagExistsError(BagError, FileExistsError):
 
 
 class BagDamagedError(BagError):
-    """A bag has no summary or no ``metadata.yaml`` (its writer was killed): run :func:`recover`."""
+    """A bag has no summary or no ``metadata.yaml`` (its writer was killed): :func:`recover` (`mm recover BAG`)."""
 
 
 class BagUsageError(BagError, ValueError):
@@ -841,7 +841,7 @@ class BagWriter:
         except (OSError, McapError, ValueError) as exc:
             self._closed = True
             raise BagError(f"bag {self._path}: cannot finalize {self._files[-1].path} ({exc}); "
-                           "run recover() on the bag") from exc
+                           "run `mm recover BAG` on it") from exc
         self._pending_bytes = 0
         try:
             self._open_file()
@@ -925,7 +925,7 @@ def _load_metadata(bag_dir: Path) -> dict[str, object]:
         raise BagError(f"bag directory {bag_dir} does not exist")
     if not meta_path.is_file():
         if any(bag_dir.glob("*.mcap")):
-            raise BagDamagedError(f"{bag_dir} has no metadata.yaml (was its recorder killed?); run recover() on it")
+            raise BagDamagedError(f"{bag_dir} has no metadata.yaml (was its recorder killed?); run `mm recover {bag_dir}`")
         raise BagError(f"{bag_dir} is not a bag: no metadata.yaml and no .mcap file")
     try:
         document = yaml.safe_load(meta_path.read_text(encoding="utf-8"))
@@ -984,9 +984,9 @@ def _finalized(file_path: Path) -> Iterator[tuple[IO[bytes], Any, Any]]:
             reader = make_reader(stream)
             summary = reader.get_summary()
         except (McapError, struct.error, ValueError) as exc:
-            raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run recover() on the bag") from exc
+            raise BagDamagedError(f"{file_path} has no valid summary ({exc}); run `mm recover BAG` on its bag") from exc
         if summary is None:
-            raise BagDamagedError(f"{file_path} has no summary; run recover() on the bag")
+            raise BagDamagedError(f"{file_path} has no summary; run `mm recover BAG` on its bag")
         yield stream, reader, summary
 
 
@@ -1116,7 +1116,7 @@ def read_topics(
                 wanted[channel.id] = accumulators[channel.topic]
             has_messages = summary.statistics is None or summary.statistics.message_count > 0
             if not summary.chunk_indexes and has_messages:
-                raise BagDamagedError(f"{file_path} has no chunk index; run recover() on the bag")
+                raise BagDamagedError(f"{file_path} has no chunk index; run `mm recover BAG` on its bag")
             try:
                 for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                     if index.message_index_offsets and not wanted.keys() & index.message_index_offsets.keys():

@@ -66,6 +66,27 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_recover(args: argparse.Namespace) -> int:
+    """`mm recover BAG`: make a killed recorder's bag readable (mm_bringup.bag.recover)."""
+    from mm_bringup.bag import BagError, recover
+
+    try:
+        report = recover(args.bag, keep_original=args.keep_original)
+    except (BagError, OSError) as exc:
+        print(f"mm recover: {exc}", file=sys.stderr)
+        return 1
+    if report.was_complete:
+        print(f"{report.path}: every file was finalized; nothing lost ({report.message_count} messages)")
+    else:
+        print(f"{report.path}: recovered {report.message_count} messages on {len(report.counts)} topics; "
+              f"{report.bytes_discarded} bytes after the last complete chunk dropped"
+              + (f"; {report.stop_reason}" if report.stop_reason else ""))
+    for topic, count in sorted(report.counts.items()):
+        print(f"  {topic:34s} {count}")
+    print(f"next: mm analyze {report.path}")
+    return 0
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     """`mm compare RUN_OR_BAG ...`: Tables II-III side by side, with the paper's values."""
     from mm_bringup.compare import compare_main
@@ -121,6 +142,11 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("bag", help="rosbag2 directory (e.g. runs/<run>/bag)")
     an.add_argument("--out", default=None, help="output directory (default: the run directory of the bag)")
     an.set_defaults(func=_cmd_analyze)
+
+    rec = sub.add_parser("recover", help="make the bag of a killed recorder readable (complete chunks kept)")
+    rec.add_argument("bag", help="rosbag2 directory whose recorder was killed (no metadata.yaml or no MCAP summary)")
+    rec.add_argument("--keep-original", action="store_true", help="keep each rewritten file as <file>.damaged")
+    rec.set_defaults(func=_cmd_recover)
 
     cmp_ = sub.add_parser("compare", help="Tables II-III of several runs side by side, with the paper's values")
     cmp_.add_argument("runs", nargs="+", help="run directories, bags or metrics.json files")

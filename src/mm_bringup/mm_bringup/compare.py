@@ -15,8 +15,14 @@ from mm_bringup import analysis
 from mm_description.errors import ConfigError
 
 
-def _resolve(arg: str) -> tuple[str, dict[str, Any], Path | None]:
-    """(label, metrics, bag directory or None) for one argument."""
+#: What names a run first, then the settings that name it where the compared runs differ (run.json keys).
+IDENTITY = ("controller", "hardware", "plant")
+SETTINGS = ("trajectory", "seed", "control_rate_hz", "duration_s", "realtime", "gains", "robot", "model")
+
+
+def _resolve(arg: str) -> tuple[dict[str, Any], dict[str, Any], Path | None]:
+    """(what the run is, metrics, bag directory or None) for one argument; what the run is comes from its
+    run.json (written by `mm run`) over its metrics.json."""
     path = Path(arg)
     if path.is_file() and path.name.endswith(".json"):
         metrics, bag = json.loads(path.read_text(encoding="utf-8")), path.parent / "bag"
@@ -27,8 +33,37 @@ def _resolve(arg: str) -> tuple[str, dict[str, Any], Path | None]:
         metrics, bag = analysis.compute_metrics(run), path
     else:
         raise ConfigError("RUN_OR_BAG", arg, "a run directory, a bag directory or a metrics.json file")
-    label = path.name if path.is_dir() else path.parent.name
-    return label, metrics, bag if bag is not None and (bag / "metadata.yaml").is_file() else None
+    folder = path if path.is_dir() else path.parent
+    info = {k: metrics[k] for k in (*IDENTITY, *SETTINGS) if k in metrics}
+    for candidate in (folder / "run.json", folder.parent / "run.json"):
+        if candidate.is_file():
+            info.update(json.loads(candidate.read_text(encoding="utf-8")))
+            break
+    info["folder"] = folder.name
+    return info, metrics, bag if bag is not None and (bag / "metadata.yaml").is_file() else None
+
+
+def _differences(value: Any, others: Sequence[Any], key: str) -> list[str]:
+    """`key=value` items of `value` that not every one of `others` shares (nested for robot and model)."""
+    if isinstance(value, dict):
+        return [item for name in sorted(value)
+                for item in _differences(value[name], [o.get(name) if isinstance(o, dict) else None for o in others],
+                                         f"{key}.{name}")]
+    return [] if all(o == value for o in others) else [f"{key}={value:g}" if isinstance(value, float)
+                                                       else f"{key}={value}"]
+
+
+def run_labels(infos: Sequence[dict[str, Any]]) -> list[str]:
+    """A label per run: controller/hardware/plant, then every setting in which the compared runs differ;
+    the folder name only where two runs would otherwise share a label."""
+    labels = []
+    for info in infos:
+        parts = ["/".join(str(info.get(k, "?")) for k in IDENTITY)]
+        for key in SETTINGS:
+            parts += _differences(info.get(key), [o.get(key) for o in infos], key)
+        labels.append(" ".join(parts))
+    return [f"{label} ({info['folder']})" if labels.count(label) > 1 else label
+            for label, info in zip(labels, infos)]
 
 
 def compare_table(entries: Sequence[tuple[str, dict[str, Any]]]) -> str:
@@ -40,7 +75,9 @@ def compare_table(entries: Sequence[tuple[str, dict[str, Any]]]) -> str:
 
 
 def compare_main(args: Sequence[str], *, out: Path | None = None) -> int:
-    entries = [_resolve(a) for a in args]
+    resolved = [_resolve(a) for a in args]
+    labels = run_labels([info for info, _, _ in resolved])
+    entries = [(label, metrics, bag) for label, (_, metrics, bag) in zip(labels, resolved)]
     print(compare_table([(label, metrics) for label, metrics, _ in entries]))
     print("\nPlatform errors over the whole run (Table II); joint errors over each run's steady-state window "
           "(Table III). Truth values; see each metrics.json for the measured ones.")

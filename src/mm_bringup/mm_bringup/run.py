@@ -42,6 +42,8 @@ from mm_bringup.graph import EXECUTABLES, Controller, check_parameter, endpoints
 from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, lease_domain, ros_environment
 from mm_description.errors import ConfigError, MmError
 from mm_description.params import PAPER, RobotParams, apply_overrides, as_dict, from_dict, parse_override_items
+from mm_sim.bridge_config import PARAMETERS as BRIDGE_PARAMETERS
+from mm_sim.bridge_config import BridgeConfig
 from mm_sim.config import HardwareConfig, load_hardware_file, load_preset
 
 
@@ -144,7 +146,7 @@ def prepare(options: RunOptions) -> PreparedRun:
         # bridge's lockstep timeout.
         raise ConfigError("--duration", options.duration_s,
                           f"(0, {trajectory.duration:g}] s, the length of trajectory {options.trajectory!r}")
-    rate = float(options.control_rate_hz or 500.0)
+    rate = float(BridgeConfig.control_rate_hz if options.control_rate_hz is None else options.control_rate_hz)
     q0, _nu0 = trajectory.initial_state()
     params["trajectory_generator"].update({"trajectory": str(options.trajectory)})
     params["bridge"].update({
@@ -165,6 +167,8 @@ def prepare(options: RunOptions) -> PreparedRun:
             params[node][name.split(".", 1)[0]][name.split(".", 1)[1]] = value
         else:
             params[node][name] = value
+    _check_bridge(params["bridge"], overridden={parse_override(t)[1] for t in options.overrides
+                                                if t.startswith("bridge.")})
     rate = float(params["bridge"]["control_rate_hz"])
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
     out = options.out or Path("runs") / f"{stamp}-{options.controller.value}"
@@ -179,6 +183,22 @@ def prepare(options: RunOptions) -> PreparedRun:
             "robot_overrides": list(options.robot), "model_overrides": list(options.model),
             "robot": as_dict(robot), "model": as_dict(model)}
     return PreparedRun(options, Path(out), params, duration, rate, domain, info)
+
+
+#: The `mm run` option that sets a bridge parameter (the others are set with ``--param bridge.NAME:=VALUE``).
+_BRIDGE_OPTIONS = {"control_rate_hz": "--control-rate", "seed": "--seed", "duration_s": "--duration",
+                   "plant": "--plant", "hardware": "--hardware"}
+
+
+def _check_bridge(values: Mapping[str, Any], *, overridden: set[str]) -> None:
+    """The bridge's own parameter checks (mm_sim.bridge_config, the ranges its node declares), before any node
+    starts; the error names the `mm run` option that set the value."""
+    try:
+        BridgeConfig.from_mapping({k: v for k, v in values.items() if k in BRIDGE_PARAMETERS})
+    except ConfigError as exc:
+        option = (f"--param bridge.{exc.field}" if exc.field in overridden or exc.field not in _BRIDGE_OPTIONS
+                  else _BRIDGE_OPTIONS[exc.field])
+        raise ConfigError(option, exc.value, f"{exc.allowed} (the bridge's {exc.field})") from None
 
 
 def _pick_domain() -> int | None:

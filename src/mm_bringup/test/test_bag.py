@@ -727,3 +727,22 @@ def test_error_classes_derive_from_mm_error_and_builtins() -> None:
     assert issubclass(bag.BagError, MmError) and issubclass(bag.BagError, OSError)
     assert issubclass(bag.BagUsageError, ValueError)
     assert issubclass(bag.BagDamagedError, bag.BagError)
+
+
+def test_mm_recover_makes_a_killed_recorders_bag_analysable_and_says_what_it_saved(
+        store: Typestore, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mm_bringup.cli import main
+
+    original = tmp_path / "original"
+    _write_run(store, original, steps=200, chunk_size=4096)
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    data = (original / "original_0.mcap").read_bytes()
+    (killed / "killed_0.mcap").write_bytes(data[: len(data) * 2 // 3])  # no summary, no metadata.yaml
+    with pytest.raises(BagDamagedError, match="mm recover"):
+        bag_info(killed)
+    assert main(["recover", str(killed)]) == 0
+    out = capsys.readouterr().out
+    info = bag_info(killed)
+    assert f"recovered {info.message_count} messages" in out and info.message_count > 0
+    assert main(["recover", str(tmp_path / "absent")]) == 1

@@ -38,6 +38,11 @@ class Spec:
     choices: tuple[str, ...] = ()
 
 
+def _number(value: float) -> str:
+    """`value` as written in a range: whole numbers in full (2147483647, not 2.14748e+09)."""
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
 PARAMETERS: dict[str, Spec] = {
     "plant": Spec("physics: pybullet (contacts) or model (mm_description's exact constrained model, RK4)",
                   choices=tuple(k.value for k in PlantKind)),
@@ -119,7 +124,7 @@ class BridgeConfig:
             if spec.low is not None and spec.high is not None:
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
                         or not spec.low <= value <= spec.high:
-                    raise ConfigError(f.name, value, f"[{spec.low:g}, {spec.high:g}]")
+                    raise ConfigError(f.name, value, f"[{_number(spec.low)}, {_number(spec.high)}]")
         if self.hardware not in PRESET_NAMES:
             raise ConfigError("hardware", self.hardware, str(list(PRESET_NAMES)))
         ratio = self.physics_rate_hz / self.control_rate_hz
