@@ -30,7 +30,6 @@ from mm_control.gains import load_gains
 from mm_control.platform import PlatformController
 from mm_control.trajectory import load_trajectory
 
-# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
 GAINS = load_gains()
 TRAJ = load_trajectory("paper")
 SEC = 1_000_000_000
