@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from mm_control import conversions as conv
+from mm_description.topics import MATCHED_PUBLISHERS
 
 # The contract's QoS (mm_description.topics): reliable and volatile.
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -89,8 +90,15 @@ class Peer:
             self.executor.spin_once(timeout_sec=0.02)
 
     def wait_matched(self, publishers: list[str], subscriptions: list[str]) -> None:
-        """Spin until each of `publishers` has a subscriber and each topic of `subscriptions` a publisher."""
-        self.spin_until(lambda: all(self.pub[t].get_subscription_count() >= 1 for t in publishers)
+        """Spin until each of `publishers` has a subscriber whose node reports its reader matched with this
+        writer (``matched_publishers:<topic>`` in its /diagnostics: the topics are volatile, so a message sent
+        before the reader matched is lost), and each topic of `subscriptions` has a publisher."""
+        def readers_matched(topic: str) -> bool:
+            readers = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)} - {self.node.get_name()}
+            key = f"{MATCHED_PUBLISHERS}{topic}"
+            return bool(readers) and all(int(self.diagnostics.get(r, {}).get(key, "0")) >= 1 for r in readers)
+
+        self.spin_until(lambda: all(self.pub[t].get_subscription_count() >= 1 and readers_matched(t) for t in publishers)
                         and all(self.node.count_publishers(t) >= 1 for t in subscriptions),
                         f"discovery of {publishers} and {subscriptions}")
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -26,8 +26,8 @@ from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
 
-# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The contract's QoS (mm_description.topics): reliable and volatile.
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MODEL = Model(PAPER)
 Q0 = [0.0, 0.0, 0.0, 0.0, 0.6, 0.8]
@@ -74,6 +74,12 @@ class Run:
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, DIAG_QOS)
         for topic, kind in (("/joint_states", JointState), ("/odom", Odometry), ("/ground_truth/odom", Odometry)):
             n.create_subscription(kind, topic, self.raw[topic].append, QOS, raw=True)
+        # The start-up handshake (mm_description.topics.MATCHED_PUBLISHERS): the bridge's first tick waits
+        # until this driver reports its readers matched, as every node of a run does.
+        self._readers = [s for s in n.subscriptions if s.topic_name != "/diagnostics"]
+        self.pub_diag = n.create_publisher(DiagnosticArray, "/diagnostics", DIAG_QOS)
+        n.create_timer(0.05, self._report_matches)
+        params = {"wait_for_nodes": [n.get_name()], **params}
         self.pub_wheel = n.create_publisher(JointState, "/mm/platform/wheel_effort", QOS)
         self.pub_arm = n.create_publisher(JointState, "/mm/arm/joint_effort", QOS)
         args = [sys.executable, "-m", "mm_sim.nodes.bridge", "--ros-args"]
@@ -116,6 +122,11 @@ class Run:
             out.name, out.effort = fields
             pub.publish(out)
 
+    def _report_matches(self) -> None:
+        values = [KeyValue(key=f"{topics.MATCHED_PUBLISHERS}{sub.topic_name}", value=str(sub.get_publisher_count()))
+                  for sub in self._readers]
+        self.pub_diag.publish(DiagnosticArray(status=[DiagnosticStatus(name=self.node.get_name(), values=values)]))
+
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == "bridge":
@@ -134,7 +145,7 @@ def _ros_value(value: object) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
-        return "[" + ",".join(repr(float(v)) for v in value) + "]"
+        return "[" + ",".join(repr(v if isinstance(v, str) else float(v)) for v in value) + "]"
     return str(value)
 
 

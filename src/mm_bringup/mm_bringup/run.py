@@ -53,10 +53,6 @@ DEATH_GRACE_S = 2.0
 CONTAINER = "container"
 
 
-class RunError(MmError, RuntimeError):
-    """The run did not complete as it should (a node died, the graph never formed, data was lost)."""
-
-
 @dataclass(frozen=True, kw_only=True)
 class RunOptions:
     """Everything `mm run` was asked for. Validated by :func:`prepare`."""

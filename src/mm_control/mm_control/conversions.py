@@ -271,11 +271,6 @@ def fill_end_effector(msg: PointStamped, ref: Reference, stamp_ns: int) -> Point
     return msg
 
 
-def end_effector_to_msg(ref: Reference, stamp_ns: int, *, frame_id: str) -> PointStamped:
-    """A new /mm/reference/end_effector message (:func:`fill_end_effector`) in `frame_id`."""
-    return fill_end_effector(end_effector_msg(frame_id=frame_id), ref, stamp_ns)
-
-
 def desired_velocity_msg(*, frame_id: str) -> MultiDOFJointTrajectory:
     """The /mm/platform/desired_velocity message of :func:`fill_desired_velocity` (identity transform)."""
     return _multidof_msg(frame_id)

@@ -315,11 +315,6 @@ class InitialConditions:
     arm_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-def arm_jacobian(q_r: Array, params: RobotParams) -> Array:
-    """J_r = d arm_point / d q_r (3x3) in `base_link` [m/rad]."""
-    return kin.end_effector_jacobian(np.concatenate([np.zeros(3), q_r]), params)[:, 3:]
-
-
 def arm_drift(q_r: Sequence[float], q_r_dot: Sequence[float], params: RobotParams) -> Vec3:
     """J_r_dot q_r_dot: the EE acceleration in `base_link` at zero joint acceleration [m/s^2]."""
     q1, q2, q3 = q_r

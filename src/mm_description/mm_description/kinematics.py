@@ -75,11 +75,6 @@ def B_v(phi: float, params: RobotParams) -> Array:
     return (wheel_map(params.r, params.L) @ S_pinv(phi, params.d)).T
 
 
-def wheel_torques(tau_v_bar: Array, params: RobotParams) -> Array:
-    """tau_v = (S^T B_v)^-1 tau_v_bar: right and left wheel torques [N m] from the reduced input."""
-    return np.linalg.solve(wheel_map(params.r, params.L).T, np.asarray(tau_v_bar, dtype=float))
-
-
 def platform_velocity(wheel_rates: Array, params: RobotParams) -> Array:
     """V = [v, w] from the right and left wheel rates [rad/s] (inverse of :func:`wheel_map`)."""
     return np.linalg.solve(wheel_map(params.r, params.L), np.asarray(wheel_rates, dtype=float))
