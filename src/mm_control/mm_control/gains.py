@@ -37,23 +37,77 @@ def default_gains_path() -> Path:
     return Path(str(resources.files("mm_control").joinpath("config", "gains.yaml")))
 
 
-def positive_scalar(name: str, value: object, *, source: str | None = None) -> float:
-    """`value` as a finite float > 0, or ConfigError naming `name`."""
+#: The fastest loop rate any gain may give [1/s]: one tick at the highest control rate the bridge accepts
+#: (10 kHz). A sampled loop with one tick of delay is unstable beyond rate * period = 1 (mm_sim/rate.py),
+#: so a gain past its bound cannot work at any control rate of the graph. The bounds are necessary, not
+#: sufficient: mm_sim.rate checks K_dr against the run's own control rate.
+MAX_LOOP_RATE = 1e4
+
+
+@dataclass(frozen=True)
+class GainSpec:
+    """One gain: its parameter name, shape, unit, allowed range, meaning, and whether it may change live.
+
+    `size`: 1 for a scalar; n for an n x n matrix (given as its n diagonal entries, n rows of n, or n*n
+    numbers row-major). The range is (0, `upper`] for a scalar and for every eigenvalue of a matrix
+    (the entries of a diagonal one); 0 is excluded because the Lyapunov analysis (Section 4) needs
+    every gain positive (definite). `live`: a running node takes a new value from its next tick;
+    otherwise `read_only_reason` says why not.
+    """
+
+    name: str
+    size: int
+    unit: str
+    upper: float
+    meaning: str
+    live: bool = True
+    read_only_reason: str = ""
+
+    @property
+    def allowed(self) -> str:
+        """The allowed values, in words (the text of every refusal)."""
+        if self.size == 1:
+            return f"a finite number > 0 and <= {self.upper:g}"
+        n = self.size
+        return (f"{n} finite numbers > 0 and <= {self.upper:g} (diagonal), or a symmetric positive definite {n}x{n} "
+                f"matrix ({n} rows or {n * n} numbers row-major) with every eigenvalue <= {self.upper:g}")
+
+    @property
+    def description(self) -> str:
+        """The ParameterDescriptor description: meaning, unit, range, and live or read-only with the reason."""
+        change = ("changes live (`ros2 param set`), from the next control tick" if self.live
+                  else f"read-only: {self.read_only_reason}")
+        return f"{self.meaning} [{self.unit}]; {self.allowed}; {change}"
+
+    def check(self, value: object, *, source: str | None = None) -> float | Array:
+        """`value` validated: a float, or a read-only symmetric (n, n) array; ConfigError naming the gain."""
+        if self.size == 1:
+            return positive_scalar(self.name, value, upper=self.upper, allowed=self.allowed, source=source)
+        return pd_matrix(self.name, value, self.size, upper=self.upper, allowed=self.allowed, source=source)
+
+
+def positive_scalar(name: str, value: object, *, upper: float = math.inf, allowed: str | None = None,
+                    source: str | None = None) -> float:
+    """`value` as a finite float in (0, `upper`], or ConfigError naming `name` and `allowed`."""
+    allowed = allowed or f"a finite number > 0 and <= {upper:g}"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(name, value, "a finite number > 0", source=source)
+        raise ConfigError(name, value, allowed, source=source)
     v = float(value)
-    if not math.isfinite(v) or v <= 0.0:
-        raise ConfigError(name, value, "a finite number > 0", source=source)
+    if not math.isfinite(v) or v <= 0.0 or v > upper:
+        raise ConfigError(name, value, allowed, source=source)
     return v
 
 
-def pd_matrix(name: str, value: object, n: int, *, source: str | None = None) -> Array:
-    """`value` (n diagonal entries, n rows of n, or n*n row-major) as a read-only symmetric positive definite (n, n) array.
+def pd_matrix(name: str, value: object, n: int, *, upper: float = math.inf, allowed: str | None = None,
+              source: str | None = None) -> Array:
+    """`value` (n diagonal entries, n rows of n, or n*n row-major) as a read-only symmetric (n, n) array with
+    every eigenvalue in (0, `upper`].
 
-    Raises ConfigError naming `name` for a wrong shape, a non-finite entry, an asymmetric matrix or a
-    non-positive eigenvalue.
+    Raises ConfigError naming `name` for a wrong shape, a non-finite entry, an asymmetric matrix or an
+    eigenvalue out of range.
     """
-    allowed = f"{n} finite numbers > 0 (diagonal) or a symmetric positive definite {n}x{n} matrix"
+    allowed = allowed or (f"{n} finite numbers > 0 (diagonal) or a symmetric positive definite {n}x{n} matrix"
+                          + (f" with eigenvalues <= {upper:g}" if math.isfinite(upper) else ""))
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -68,12 +122,44 @@ def pd_matrix(name: str, value: object, n: int, *, source: str | None = None) ->
         raise ConfigError(name, value, allowed, source=source)
     if not np.allclose(a, a.T, rtol=1e-12, atol=1e-12):
         raise ConfigError(name, value, f"{allowed}; this one is not symmetric", source=source)
-    eig_min = float(np.linalg.eigvalsh(a).min())
-    if eig_min <= 0.0:
-        raise ConfigError(name, value, f"{allowed}; smallest eigenvalue is {eig_min:.6g}", source=source)
+    eig = np.linalg.eigvalsh(a)
+    if eig.min() <= 0.0:
+        raise ConfigError(name, value, f"{allowed}; smallest eigenvalue is {eig.min():.6g}", source=source)
+    if eig.max() > upper:
+        raise ConfigError(name, value, f"{allowed}; largest eigenvalue is {eig.max():.6g}", source=source)
     a = 0.5 * (a + a.T)
     a.setflags(write=False)
     return a
+
+
+#: Every gain of the controllers, once: name, shape, unit, range, meaning, live or not. The nodes declare
+#: their gain parameters from it and validate changes with it; the gains file is validated with it.
+#: Upper bounds: MAX_LOOP_RATE reached by the gain's loop (README of mm_control derives each).
+SCHEMA: dict[str, GainSpec] = {spec.name: spec for spec in (
+    GainSpec("kx", 1, "1/s", MAX_LOOP_RATE,
+             "eq. 17 gain on the longitudinal error x~ (paper Section 5: 1.5)"),
+    GainSpec("k1", 1, "1/m^2", 9e7,
+             "eq. 17 gain on the lateral error y~, also the heading weight of W (eq. 18) (paper Section 5: 6.5)"),
+    GainSpec("k2", 1, "1/m", 9e3,
+             "eq. 17 gain on sin(phi~) (paper Section 5: 1.2)"),
+    GainSpec("K_dv", 2, "N s/m on v, N m s/rad on w", 200.0,
+             "eq. 25 gain on z = V - V_des (paper Section 5: [3.9, 0.09])"),
+    GainSpec("K", 3, "1/s", MAX_LOOP_RATE,
+             "eq. 22 sliding-surface gain r = e_dot + K e, shared by the platform (eq. 25) and arm (eq. 32) laws: "
+             "set it on both nodes (paper Section 5: [17.5, 25.0, 15.2])"),
+    GainSpec("K_dr", 3, "N m s/rad", 40.0,
+             "eq. 32 gain on r (paper Section 5: [0.5, 0.1, 0.1])"),
+    GainSpec("Kp", 6, "1/s^2", MAX_LOOP_RATE**2,
+             "computed-torque proportional gain on e = q_ref - q, q = [x, y, phi, q1, q2, q3] "
+             "(paper Section 5: [15, 15, 3, 50, 105, 85])"),
+    GainSpec("Kd", 6, "1/s", MAX_LOOP_RATE,
+             "computed-torque derivative gain on e_dot (paper Section 5: [0.01, 0.01, 0.03, 15, 0.06, 0.105])"),
+)}
+
+
+def check_gain(name: str, value: object, *, source: str | None = None) -> float | Array:
+    """`value` of gain `name` validated by its :data:`SCHEMA` entry (ConfigError naming it and its range)."""
+    return SCHEMA[name].check(value, source=source)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -91,7 +177,7 @@ class KinematicGains:
 
     def __post_init__(self) -> None:
         for name in ("kx", "k1", "k2"):
-            object.__setattr__(self, name, positive_scalar(name, getattr(self, name), source=self.source))
+            object.__setattr__(self, name, check_gain(name, getattr(self, name), source=self.source))
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -105,7 +191,7 @@ class PlatformGains:
     source: str | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "K_dv", pd_matrix("K_dv", self.K_dv, 2, source=self.source))
+        object.__setattr__(self, "K_dv", check_gain("K_dv", self.K_dv, source=self.source))
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -120,8 +206,8 @@ class ArmGains:
     source: str | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "K", pd_matrix("K", self.K, 3, source=self.source))
-        object.__setattr__(self, "K_dr", pd_matrix("K_dr", self.K_dr, 3, source=self.source))
+        object.__setattr__(self, "K", check_gain("K", self.K, source=self.source))
+        object.__setattr__(self, "K_dr", check_gain("K_dr", self.K_dr, source=self.source))
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -136,8 +222,8 @@ class ComputedTorqueGains:
     source: str | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "Kp", pd_matrix("Kp", self.Kp, 6, source=self.source))
-        object.__setattr__(self, "Kd", pd_matrix("Kd", self.Kd, 6, source=self.source))
+        object.__setattr__(self, "Kp", check_gain("Kp", self.Kp, source=self.source))
+        object.__setattr__(self, "Kd", check_gain("Kd", self.Kd, source=self.source))
 
     @property
     def damping_ratios(self) -> Array:

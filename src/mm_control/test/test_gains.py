@@ -1,18 +1,28 @@
-"""Gains: the paper's Section 5 values are the shipped defaults; invalid gains are refused by name."""
+"""Gains: the paper's Section 5 values are the shipped defaults; the schema holds every gain with its range;
+invalid gains are refused by name and range."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
+from mm_description.dynamics import Model
 from mm_description.errors import ConfigError
+from mm_description.params import PAPER
 
 from mm_control.gains import (
+    GAIN_NAMES,
+    MAX_LOOP_RATE,
+    SCHEMA,
     ArmGains,
     ComputedTorqueGains,
+    GainSpec,
     KinematicGains,
     PlatformGains,
+    check_gain,
     default_gains_path,
     load_gains,
     node_parameters,
@@ -112,3 +122,93 @@ def test_load_gains_refuses_unreadable_or_malformed_files(tmp_path: Path) -> Non
     broken.write_text("platform_controller: [unclosed\n", encoding="utf-8")
     with pytest.raises(ConfigError, match="valid YAML"):
         load_gains(broken)
+
+
+# ---------------------------------------------------------------------------------------- the schema
+
+
+def _gain_file_names() -> set[str]:
+    doc = yaml.safe_load(default_gains_path().read_text(encoding="utf-8"))
+    return {name for section in doc.values() for name in section["ros__parameters"]}
+
+
+def test_every_gain_of_the_gains_file_and_of_every_node_is_in_the_schema() -> None:
+    assert _gain_file_names() <= set(SCHEMA)
+    assert {n for names in GAIN_NAMES.values() for n in names} == set(SCHEMA)
+
+
+def test_every_shipped_gain_lies_inside_its_schema_range() -> None:
+    for node, names in GAIN_NAMES.items():
+        params = node_parameters(node)
+        for name in names:
+            check_gain(name, params[name])  # raises when out of range
+
+
+def _too_large(spec: GainSpec) -> object:
+    return spec.upper * 1.01 if spec.size == 1 else [spec.upper * 1.01] + [1.0] * (spec.size - 1)
+
+
+def _zero(spec: GainSpec) -> object:
+    return 0.0 if spec.size == 1 else [0.0] + [1.0] * (spec.size - 1)
+
+
+@pytest.mark.parametrize("name", sorted(SCHEMA))
+@pytest.mark.parametrize("bad", [_zero, _too_large], ids=["zero", "above_upper"])
+def test_a_gain_out_of_its_range_is_refused_naming_the_gain_and_the_range(name: str, bad) -> None:  # noqa: ANN001
+    spec = SCHEMA[name]
+    with pytest.raises(ConfigError) as info:
+        check_gain(name, bad(spec))
+    assert info.value.field == name
+    assert f"{name} = " in str(info.value) and spec.allowed in str(info.value)
+    assert "> 0" in spec.allowed and f"<= {spec.upper:g}" in spec.allowed
+
+
+@pytest.mark.parametrize("name", sorted(SCHEMA))
+def test_the_upper_bound_itself_and_small_positive_values_are_accepted(name: str) -> None:
+    spec = SCHEMA[name]
+    for value in (spec.upper, 1e-9):
+        accepted = check_gain(name, value if spec.size == 1 else [value] * spec.size)
+        assert np.all(np.diag(np.atleast_2d(accepted)) == value)
+
+
+def test_a_full_matrix_is_bounded_by_its_eigenvalues_not_its_entries() -> None:
+    upper = SCHEMA["K_dr"].upper
+    # entries all below the bound, eigenvalues 0.9 upper +- 0.5 upper: the larger one is out of range
+    a = upper * np.array([[0.9, 0.5, 0.0], [0.5, 0.9, 0.0], [0.0, 0.0, 0.5]])
+    with pytest.raises(ConfigError, match="largest eigenvalue is"):
+        check_gain("K_dr", a.tolist())
+    check_gain("K_dr", (a / 2.0).tolist())
+
+
+def test_every_gain_is_live_and_its_description_gives_unit_range_and_strict_positivity() -> None:
+    for spec in SCHEMA.values():
+        assert spec.live and not spec.read_only_reason
+        assert f"[{spec.unit}]" in spec.description and spec.allowed in spec.description
+        assert "> 0" in spec.description and "ros2 param set" in spec.description
+
+
+def test_a_read_only_gain_says_why_in_its_description() -> None:
+    spec = GainSpec("kx", 1, "1/s", 10.0, "a gain", live=False, read_only_reason="baked into a table at start")
+    assert "read-only: baked into a table at start" in spec.description
+
+
+def test_the_upper_bounds_keep_every_loop_within_one_tick_at_the_fastest_control_rate() -> None:
+    """Each bound is where the gain's loop rate reaches MAX_LOOP_RATE (README of mm_control): for the paper's
+    robot with armature, the platform's top speed r * wheel_speed_limit, and the smallest inertias."""
+    p = PAPER
+    v_max = p.r * p.wheel_speed_limit
+    model = Model(p, armature=True)
+    m11_min, m22_min = np.inf, np.inf
+    for q2 in np.linspace(-math.pi / 2.0, 0.8 * math.pi, 5):
+        for q3 in np.linspace(-0.8 * math.pi, 0.8 * math.pi, 5):
+            terms = model.terms(np.array([0.0, 0.0, 0.0, 0.0, q2, q3]), np.zeros(6))
+            m11_min = min(m11_min, float(np.linalg.eigvalsh(terms.M11_bar).min()))
+            m22_min = min(m22_min, float(np.linalg.eigvalsh(terms.M22).min()))
+    rate = MAX_LOOP_RATE
+    assert SCHEMA["kx"].upper <= rate and SCHEMA["K"].upper <= rate and SCHEMA["Kd"].upper <= rate
+    assert SCHEMA["Kp"].upper <= rate**2
+    assert v_max * SCHEMA["k2"].upper <= rate and v_max**2 * SCHEMA["k1"].upper <= rate**2
+    assert SCHEMA["K_dv"].upper / m11_min <= rate and SCHEMA["K_dr"].upper / m22_min <= rate
+    # and not far below it: each bound is the rate's, rounded down to one significant digit
+    assert SCHEMA["K_dv"].upper / m11_min > 0.5 * rate and SCHEMA["K_dr"].upper / m22_min > 0.5 * rate
+    assert v_max * SCHEMA["k2"].upper > 0.5 * rate
