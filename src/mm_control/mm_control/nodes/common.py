@@ -1,8 +1,11 @@
-"""What every mm_control node shares: QoS from the contract, parameters with descriptors, rejection
-counters with throttled logs, /diagnostics. Their ``main()`` is :func:`mm_description.nodes.process.run_node`."""
+"""What every mm_control node shares: QoS from the contract, parameters with descriptors, live gains,
+rejection counters with throttled logs, /diagnostics.
+
+Their ``main()`` is :func:`mm_description.nodes.process.run_node`."""
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from abc import ABCMeta, abstractmethod
@@ -12,15 +15,17 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mm_description import topics
+from mm_description.errors import ConfigError
 from mm_description.sync import StampSync
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from mm_control.conversions import MessageError, diagnostics_to_msg, ns_to_s, stamp_to_ns
+from mm_control.gains import GAIN_NAMES, SCHEMA, check_gain, node_parameters
 
 #: Seconds between two log lines about rejected messages of one topic (and about failed ticks).
 REJECT_LOG_PERIOD_S = 2.0
@@ -48,7 +53,8 @@ class MmNode(Node):
     use_sim_time defaults to true (a command-line or params-file value still wins). Parameters are
     declared read-only with a descriptor (description with unit and range); rejected messages are
     counted per topic and logged at most every REJECT_LOG_PERIOD_S; ``publish_diagnostics`` sends one
-    DiagnosticStatus named after the node.
+    DiagnosticStatus named after the node. Gains (:meth:`declare_gains`) are declared from the gains schema
+    and may change while the node runs (:meth:`enable_live_gains`).
     """
 
     def __init__(self, node_name: str) -> None:
@@ -68,6 +74,12 @@ class MmNode(Node):
             DiagnosticArray, self.declare_topic("diagnostics_topic", topics.DIAGNOSTICS), qos(topics.DIAGNOSTICS))
         self.last_stamp_ns = 0
         self._published_since_idle_check = False
+        # Live gains (enable_live_gains): the current values by name, how to build the law from them, the
+        # law the ticks read, and the changes it carries that /diagnostics has not reported yet.
+        self.gain_values: dict[str, float | list[float]] = {}
+        self._build_law: Callable[[dict[str, float | list[float]]], Any] | None = None
+        self.law: Any = None
+        self._unreported_gains: dict[str, float | list[float]] = {}  # name -> value before the first change
         # A node that gets no complete tick (no inputs, or only rejected ones) still reports, once per
         # second of wall time: sim time may not be running.
         self.create_timer(IDLE_DIAGNOSTICS_PERIOD_S, self._idle_diagnostics,
@@ -113,6 +125,69 @@ class MmNode(Node):
         return [str(v) for v in self._declare(name, list(default), ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING_ARRAY, description=description))]
 
+    # -- live gains ------------------------------------------------------------------------------------
+
+    def declare_gains(self, node: str) -> dict[str, float | list[float]]:
+        """Declare the gains of `node` (mm_control.gains.GAIN_NAMES) in one call, defaults from the gains file,
+        each with the descriptor of its schema entry, and return their values (not yet validated).
+
+        The FloatingPointRange is [0, upper], of a scalar or of a matrix's eigenvalues: rclpy enforces it on a
+        double parameter only, and a range cannot exclude 0; the schema refuses 0 too (:meth:`enable_live_gains`).
+        """
+        defaults = node_parameters(node)
+        declared = self.declare_parameters("", [
+            (name, float(defaults[name]) if SCHEMA[name].size == 1 else [float(v) for v in defaults[name]],
+             ParameterDescriptor(
+                 name=name, description=SCHEMA[name].description, read_only=not SCHEMA[name].live,
+                 type=ParameterType.PARAMETER_DOUBLE if SCHEMA[name].size == 1
+                 else ParameterType.PARAMETER_DOUBLE_ARRAY,
+                 floating_point_range=[FloatingPointRange(from_value=0.0, to_value=SCHEMA[name].upper, step=0.0)]))
+            for name in GAIN_NAMES[node]])
+        self.gain_values = {p.name: _gain_value(p.value) for p in declared}
+        return dict(self.gain_values)
+
+    def enable_live_gains(self, build: Callable[[dict[str, float | list[float]]], Any]) -> Any:
+        """Build the law from the declared gains (ConfigError for a bad one: the node does not start), keep it
+        in ``self.law``, and accept changes of live gains from then on.
+
+        A change is validated by the gains schema and by `build` before it is accepted (a refusal's reason
+        names the gain and its range); an accepted one replaces ``self.law`` by `build` of the new values in
+        one assignment, between two callbacks, so a tick reads either the old law or the new one. The next
+        completed tick reports it on /diagnostics (:meth:`finish_tick`).
+        """
+        self._build_law = build
+        self.law = build(dict(self.gain_values))
+        self.add_on_set_parameters_callback(self._validate_gains)
+        self.add_post_set_parameters_callback(self._apply_gains)
+        return self.law
+
+    def _gain_changes(self, parameters: Sequence[Parameter]) -> dict[str, float | list[float]]:
+        return {p.name: _gain_value(p.value) for p in parameters if p.name in self.gain_values}
+
+    def _validate_gains(self, parameters: list[Parameter]) -> SetParametersResult:
+        """on-set callback: refuse a gain change that the schema or the law refuses; no side effect."""
+        changes = self._gain_changes(parameters)
+        if not changes or self._build_law is None:
+            return SetParametersResult(successful=True)
+        try:
+            for name, value in changes.items():
+                check_gain(name, value, source=self.get_name())
+            self._build_law({**self.gain_values, **changes})
+        except (ConfigError, *TICK_ERRORS) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_gains(self, parameters: list[Parameter]) -> None:
+        """post-set callback: swap in the law of the accepted gains and remember the change for /diagnostics."""
+        changes = self._gain_changes(parameters)
+        if not changes or self._build_law is None:
+            return
+        for name, value in changes.items():
+            self._unreported_gains.setdefault(name, self.gain_values[name])
+        self.gain_values.update(changes)
+        self.law = self._build_law(dict(self.gain_values))
+        self.get_logger().info("gains changed: " + ", ".join(f"{n} = {v}" for n, v in changes.items()))
+
     # -- rejections and diagnostics ----------------------------------------------------------------
 
     def reject(self, topic: str, reason: str) -> None:
@@ -138,14 +213,24 @@ class MmNode(Node):
         self.get_logger().error(f"no command at t = {ns_to_s(stamp_ns):.4f} s: {exc}",
                                 throttle_duration_sec=REJECT_LOG_PERIOD_S)
 
-    def finish_tick(self, stamp_ns: int, monitors: Callable[[], dict[str, object]]) -> None:
-        """Count a completed tick, keep its `monitors` for /diagnostics, publish them every diagnostics_period ticks.
+    def finish_tick(self, stamp_ns: int, monitors: Callable[[], dict[str, object]], law: Any = None) -> None:
+        """Count a completed tick, keep its `monitors` for /diagnostics, publish them every diagnostics_period ticks,
+        and at the first tick computed by a law whose gains changed (`law`: the one this tick read).
 
         `monitors` computes the tick's monitor values when a report needs them (every diagnostics_period
-        ticks, or an idle report), not at every tick: the Lyapunov functions cost as much as a law."""
+        ticks, or an idle report), not at every tick: the Lyapunov functions cost as much as a law. A gain
+        change is reported as ``gain.<name>`` (the new value) and ``gain.<name>.old``, as JSON numbers or
+        lists, with the message "gains changed"."""
         self.counters["ticks"] += 1
         self.monitors = monitors
-        if self.counters["ticks"] % self.diagnostics_period == 0:
+        if self._unreported_gains and law is not None and law is self.law:
+            extra: dict[str, object] = {}
+            for name, old in self._unreported_gains.items():
+                extra[f"gain.{name}"] = json.dumps(self.gain_values[name])
+                extra[f"gain.{name}.old"] = json.dumps(old)
+            self._unreported_gains = {}
+            self.publish_diagnostics(stamp_ns, message="gains changed", extra=extra)
+        elif self.counters["ticks"] % self.diagnostics_period == 0:
             self.publish_diagnostics(stamp_ns, message="running")
 
     def publish_diagnostics(self, stamp_ns: int, *, message: str, extra: dict[str, object] | None = None,
@@ -169,6 +254,13 @@ class MmNode(Node):
         if not self._published_since_idle_check:
             self.publish_diagnostics(self.last_stamp_ns, message=self.idle_message())
         self._published_since_idle_check = False
+
+
+def _gain_value(value: Any) -> float | list[float]:
+    """A gain parameter's value as a float or a list of floats (rclpy gives arrays as array('d'))."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return [float(v) for v in value]
 
 
 class SyncedNode(MmNode, metaclass=ABCMeta):

@@ -4,10 +4,13 @@ Per control tick t_k, when /odom, /joint_states, /mm/reference/platform and /mm/
 t_k are all in, it publishes /mm/platform/wheel_effort and /mm/arm/joint_effort [N m] stamped t_k, and
 every `diagnostics_period` ticks /diagnostics with the counters and the tracking errors e = q_ref - q
 (e_x, e_y [m], e_phi, e_q1..e_q3 [rad]). The paper's Lyapunov functions belong to the decentralized law;
-this node has no z or r and reports none.
+this node has no z or r and reports none. Its gains (Kp, Kd) change live (``ros2 param set``), from the
+next tick, reported on /diagnostics at that tick.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 from mm_description import topics
 from mm_description.dynamics import Model
@@ -18,7 +21,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from mm_control import conversions as conv
 from mm_control.computed_torque import ComputedTorqueController
-from mm_control.gains import COMPUTED_TORQUE_NODE, ComputedTorqueGains, node_parameters
+from mm_control.gains import COMPUTED_TORQUE_NODE, ComputedTorqueGains
 from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
 from mm_control.nodes.platform_controller import (
     ARM_REF,
@@ -34,22 +37,22 @@ from mm_control.trajectory import ArmReference, PlatformReference
 ERROR_NAMES = ("e_x", "e_y", "e_phi", "e_q1", "e_q2", "e_q3")
 
 
+def computed_torque_law(model: Model, gains: dict[str, Any]) -> ComputedTorqueController:
+    """The computed-torque law on `model` with the gain parameters `gains` (Kp, Kd), validated by the gains schema."""
+    return ComputedTorqueController(model, gains=ComputedTorqueGains(Kp=gains["Kp"], Kd=gains["Kd"],
+                                                                     source="parameter"))
+
+
 class ComputedTorqueControllerNode(SyncedNode):
     """The rclpy shell around :class:`mm_control.computed_torque.ComputedTorqueController`."""
 
     def __init__(self) -> None:
         super().__init__(COMPUTED_TORQUE_NODE, [ODOM, JOINTS, PLATFORM_REF, ARM_REF])
-        d = node_parameters(COMPUTED_TORQUE_NODE)
-        self.gains = ComputedTorqueGains(
-            Kp=self.declare_double_array(
-                "Kp", d["Kp"], "proportional gain on e = q_ref - q, q = [x, y, phi, q1, q2, q3] [1/s^2]: diagonal or "
-                "6x6 row-major, symmetric positive definite (paper Section 5: [15, 15, 3, 50, 105, 85])"),
-            Kd=self.declare_double_array(
-                "Kd", d["Kd"], "derivative gain on e_dot [1/s]: diagonal or 6x6 row-major, symmetric positive "
-                "definite (paper Section 5: [0.01, 0.01, 0.03, 15, 0.06, 0.105])"),
-            source="parameter")
+        self.declare_gains(COMPUTED_TORQUE_NODE)
         odom_frame, base_frame, self.arm_joints, self.wheel_joints, armature = declare_robot_interface(self)
-        self.controller = ComputedTorqueController(Model(declare_robot(self, MODEL), armature=armature), gains=self.gains)
+        model = Model(declare_robot(self, MODEL), armature=armature)
+        self.law: ComputedTorqueController = self.enable_live_gains(
+            lambda values: computed_torque_law(model, values))
         subscribe_state(self, odom_frame, base_frame, self.arm_joints, self.wheel_joints)
         self.subscribe_input(PLATFORM_REF, MultiDOFJointTrajectory, "platform_reference_topic",
                              topics.REFERENCE_PLATFORM, conv.platform_reference_from_msg)
@@ -60,15 +63,16 @@ class ComputedTorqueControllerNode(SyncedNode):
         self.arm_pub = self.create_publisher(
             JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
         self.wheel_msg, self.arm_msg = conv.effort_msg(self.wheel_joints), conv.effort_msg(self.arm_joints)
-        zeta = ", ".join(f"{z:.3g}" for z in self.gains.damping_ratios)
+        zeta = ", ".join(f"{z:.3g}" for z in self.law.gains.damping_ratios)
         self.get_logger().info(f"ready: damping ratios Kd / (2 sqrt(Kp)) = [{zeta}], armature={armature}")
 
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
         q, nu = robot_state(inputs)
         platform_ref: PlatformReference = inputs[PLATFORM_REF]  # type: ignore[assignment]
         arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
+        law = self.law  # this tick's gains
         try:
-            out = self.controller.compute(q, nu, platform_ref, arm_ref)
+            out = law.compute(q, nu, platform_ref, arm_ref)
             wheel_msg = conv.fill_effort(self.wheel_msg, out.tau_v, stamp_ns)
             arm_msg = conv.fill_effort(self.arm_msg, out.tau_r, stamp_ns)
         except TICK_ERRORS as exc:
@@ -77,7 +81,7 @@ class ComputedTorqueControllerNode(SyncedNode):
         self.wheel_pub.publish(wheel_msg)
         self.arm_pub.publish(arm_msg)
         self.finish_tick(stamp_ns, lambda: {"t": conv.ns_to_s(stamp_ns)}
-                         | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)})
+                         | {n: float(v) for n, v in zip(ERROR_NAMES, out.e)}, law)
 
 
 def main(args: list[str] | None = None) -> int:

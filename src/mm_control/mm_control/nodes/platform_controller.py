@@ -3,10 +3,13 @@
 Per control tick t_k, when /odom, /joint_states, /mm/reference/platform and /mm/reference/arm stamped
 t_k are all in (exact-stamp match), it publishes /mm/platform/desired_velocity (V_des, V_des_dot) and
 /mm/platform/wheel_effort (tau_R, tau_L [N m]), both stamped t_k, and every `diagnostics_period` ticks
-/diagnostics with the counters and V1, V2, V3 [J], W [m^2], D_v = z^T K_dv z [W].
+/diagnostics with the counters and V1, V2, V3 [J], W [m^2], D_v = z^T K_dv z [W]. Its gains (kx, k1, k2,
+K_dv, K) change live (``ros2 param set``), from the next tick, reported on /diagnostics at that tick.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from mm_description import topics
@@ -18,7 +21,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from mm_control import conversions as conv
-from mm_control.gains import PLATFORM_NODE, ArmGains, KinematicGains, PlatformGains, node_parameters
+from mm_control.gains import PLATFORM_NODE, ArmGains, KinematicGains, PlatformGains
 from mm_control.lyapunov import V1, V2, V3, W
 from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
 from mm_control.platform import PlatformController
@@ -26,8 +29,15 @@ from mm_control.trajectory import ArmReference, PlatformReference
 
 ODOM, JOINTS, PLATFORM_REF, ARM_REF = "odom", "joint_states", "platform_reference", "arm_reference"
 
-K_DESCRIPTION = ("eq. 22 sliding-surface gain r = e_dot + K e [1/s]: diagonal or 3x3 row-major, symmetric positive "
-                 "definite (paper Section 5: [17.5, 25.0, 15.2])")
+
+def platform_law(model: Model, gains: dict[str, Any]) -> PlatformController:
+    """The platform law on `model` with the gain parameters `gains` (kx, k1, k2, K_dv, K), each validated by the
+    gains schema (ConfigError naming it)."""
+    return PlatformController(
+        model, kinematic=KinematicGains(kx=gains["kx"], k1=gains["k1"], k2=gains["k2"], source="parameter"),
+        platform=PlatformGains(K_dv=gains["K_dv"], source="parameter"),
+        # eq. 25 needs K but not K_dr; the identity stands in for K_dr and is never used here.
+        arm=ArmGains(K=gains["K"], K_dr=np.eye(3), source="parameter"))
 
 
 def declare_robot_interface(node: SyncedNode) -> tuple[str, str, list[str], list[str], bool]:
@@ -62,21 +72,10 @@ class PlatformControllerNode(SyncedNode):
 
     def __init__(self) -> None:
         super().__init__(PLATFORM_NODE, [ODOM, JOINTS, PLATFORM_REF, ARM_REF])
-        d = node_parameters(PLATFORM_NODE)
-        src = "parameter"
-        self.kinematic = KinematicGains(
-            kx=self.declare_double("kx", d["kx"], "eq. 17 gain on x~ [1/s], > 0 (paper Section 5: 1.5)"),
-            k1=self.declare_double("k1", d["k1"], "eq. 17 gain on y~ [1/m^2], > 0 (paper Section 5: 6.5)"),
-            k2=self.declare_double("k2", d["k2"], "eq. 17 gain on sin(phi~) [1/m], > 0 (paper Section 5: 1.2)"),
-            source=src)
-        self.platform_gains = PlatformGains(K_dv=self.declare_double_array(
-            "K_dv", d["K_dv"], "eq. 25 gain on z = V - V_des: diagonal [N s/m, N m s/rad] or 2x2 row-major, "
-            "symmetric positive definite (paper Section 5: [3.9, 0.09])"), source=src)
-        # eq. 25 needs K but not K_dr; the identity stands in for K_dr and is never used here.
-        self.arm_gains = ArmGains(K=self.declare_double_array("K", d["K"], K_DESCRIPTION), K_dr=np.eye(3), source=src)
+        self.declare_gains(PLATFORM_NODE)
         odom_frame, self.base_frame, self.arm_joints, self.wheel_joints, armature = declare_robot_interface(self)
-        self.controller = PlatformController(Model(declare_robot(self, MODEL), armature=armature), kinematic=self.kinematic,
-                                             platform=self.platform_gains, arm=self.arm_gains)
+        model = Model(declare_robot(self, MODEL), armature=armature)
+        self.law: PlatformController = self.enable_live_gains(lambda values: platform_law(model, values))
         subscribe_state(self, odom_frame, self.base_frame, self.arm_joints, self.wheel_joints)
         self.subscribe_input(PLATFORM_REF, MultiDOFJointTrajectory, "platform_reference_topic",
                              topics.REFERENCE_PLATFORM, conv.platform_reference_from_msg)
@@ -89,15 +88,17 @@ class PlatformControllerNode(SyncedNode):
             JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
         self.velocity_msg = conv.desired_velocity_msg(frame_id=self.base_frame)  # filled at every tick
         self.effort_msg = conv.effort_msg(self.wheel_joints)
-        self.get_logger().info(f"ready: kx={self.kinematic.kx}, k1={self.kinematic.k1}, k2={self.kinematic.k2}, "
-                               f"K_dv={self.platform_gains.K_dv.tolist()}, armature={armature}")
+        kinematic = self.law.kinematic
+        self.get_logger().info(f"ready: kx={kinematic.kx}, k1={kinematic.k1}, k2={kinematic.k2}, "
+                               f"K_dv={self.law.platform.K_dv.tolist()}, armature={armature}")
 
     def tick(self, stamp_ns: int, inputs: dict[str, object]) -> None:
         q, nu = robot_state(inputs)
         platform_ref: PlatformReference = inputs[PLATFORM_REF]  # type: ignore[assignment]
         arm_ref: ArmReference = inputs[ARM_REF]  # type: ignore[assignment]
+        law = self.law  # this tick's gains, whatever a parameter change does before its monitors are computed
         try:
-            out = self.controller.compute(q, nu, platform_ref, arm_ref)
+            out = law.compute(q, nu, platform_ref, arm_ref)
             if not (np.all(np.isfinite(out.command.V_des)) and np.all(np.isfinite(out.command.V_des_dot))):
                 raise conv.MessageError(f"V_des = {out.command.V_des}, V_des_dot = {out.command.V_des_dot}")
             velocity_msg = conv.fill_desired_velocity(self.velocity_msg, out.command.V_des, out.command.V_des_dot,
@@ -112,9 +113,9 @@ class PlatformControllerNode(SyncedNode):
         self.finish_tick(stamp_ns, lambda: {
             "t": conv.ns_to_s(stamp_ns),
             "V1": V1(out.terms, z), "V2": V2(out.terms, r), "V3": V3(out.terms, z, r),
-            "W": W(out.command.errors, self.kinematic.k1),
-            "D_v": float(z @ self.platform_gains.K_dv @ z),
-        })
+            "W": W(out.command.errors, law.kinematic.k1),
+            "D_v": float(z @ law.platform.K_dv @ z),
+        }, law)
 
 
 def main(args: list[str] | None = None) -> int:
