@@ -203,6 +203,7 @@ class RunData:
     arm_effort: Array
     counts: dict[str, int] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    gain_changes: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def has_ground_truth_joints(self) -> bool:
@@ -236,7 +237,7 @@ def load_run(bag_dir: str | Path, *, vectorized: bool = True) -> RunData:
     """
     bag_dir = Path(bag_dir)
     info = bag_info(bag_dir)
-    read = read_topics(bag_dir, topics=list(_DECODERS))
+    read = read_topics(bag_dir, topics=[*_DECODERS, T.DIAGNOSTICS.name])
     series: dict[str, TopicSeries] = {}
     for name in _DECODERS:
         if name in read and len(read[name]):
@@ -282,7 +283,47 @@ def load_run(bag_dir: str | Path, *, vectorized: bool = True) -> RunData:
         arm_effort=column(T.ARM_EFFORT.name),
         counts=dict(info.counts),
         info={},
+        gain_changes=gain_changes(read[T.DIAGNOSTICS.name]) if T.DIAGNOSTICS.name in read else [],
     )
+
+
+#: Key prefix of a gain change in a controller's /diagnostics status (mm_control.nodes.common.MmNode.finish_tick):
+#: ``gain.<name>`` holds the new value and ``gain.<name>.old`` the one before, both JSON.
+GAIN_PREFIX, OLD_SUFFIX = "gain.", ".old"
+
+
+def gain_changes(messages: TopicMessages) -> list[dict[str, Any]]:
+    """The gain changes that /diagnostics `messages` report, in bag order: each a dict with `t_s` (the stamp of the
+    first tick computed with the new value [s]), `node`, `name`, `old` and `new` (a number, or a list for a matrix).
+
+    Only messages whose bytes hold the prefix are decoded: the others cannot report a change.
+    """
+    changes: list[dict[str, Any]] = []
+    marker = GAIN_PREFIX.encode()
+    for i in range(len(messages)):
+        data = messages.data(i)
+        if marker not in data:
+            continue
+        msg = _TYPESTORE.deserialize_cdr(data, messages.type)
+        t_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            for key, new in values.items():
+                if not key.startswith(GAIN_PREFIX) or key.endswith(OLD_SUFFIX):
+                    continue
+                name = key[len(GAIN_PREFIX):]
+                try:
+                    old = json.loads(values.get(key + OLD_SUFFIX, "null"))
+                    changes.append({"t_s": t_s, "node": status.name, "name": name, "old": old,
+                                    "new": json.loads(new)})
+                except json.JSONDecodeError as exc:
+                    raise AnalysisError(f"malformed gain change {key} of {status.name} at {t_s:.6f} s: {exc}") from exc
+    return changes
+
+
+def format_gain_change(change: Mapping[str, Any]) -> str:
+    """One gain change as a line: ``t = 1.234 s  platform_controller  kx: 1.5 -> 2.0``."""
+    return f"t = {change['t_s']:.4f} s  {change['node']}  {change['name']}: {change['old']} -> {change['new']}"
 
 
 def wrap_angle(a: Array) -> Array:
@@ -365,7 +406,8 @@ def lyapunov_series(run: RunData, *, K: Array, params: RobotParams = PAPER, arma
 
 def compute_metrics(run: RunData, *, info: Mapping[str, Any] | None = None,
                     V3: Array | None = None) -> dict[str, Any]:
-    """metrics.json content: the run's RMSE tables (truth and measured), maxima, windows, counts."""
+    """metrics.json content: the run's RMSE tables (truth and measured), maxima, windows, counts, and the gain
+    changes when there are any (`gain_changes`: :func:`gain_changes`)."""
     info = {**run.info, **(info or {})}
     t0, t1 = float(run.t[0]), float(run.t[-1])
     arm_start = t0 + (1.0 - ARM_WINDOW_FRACTION) * (t1 - t0)
@@ -385,6 +427,8 @@ def compute_metrics(run: RunData, *, info: Mapping[str, Any] | None = None,
         "arm_truth_source": "ground_truth" if run.has_ground_truth_joints else "sensors",
         "messages": dict(run.counts),
     }
+    if run.gain_changes:
+        out["gain_changes"] = [dict(c) for c in run.gain_changes]
     for key in ("robot", "model"):  # the simulated robot and the controllers' model, as the run recorded them
         if key in info:
             out[key] = dict(info[key])
@@ -438,6 +482,9 @@ def write_report(metrics: Mapping[str, Any], path: Path, *, figures: Iterable[Pa
         ly = metrics["lyapunov"]
         lines += ["", f"Lyapunov V3 (eq. 38): start {ly['V3_start']:.4g}, end {ly['V3_end']:.4g}, "
                       f"largest increase between ticks {ly['V3_max_increase']:.3g}."]
+    if metrics.get("gain_changes"):
+        lines += ["", "Gain changes during the run (time of the first tick with the new value, node, gain: "
+                      "old -> new):", "", "```", *(format_gain_change(c) for c in metrics["gain_changes"]), "```"]
     figs = list(figures)
     if figs:
         lines += ["", "## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs]
