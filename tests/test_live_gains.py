@@ -1,0 +1,214 @@
+"""Live gains at topic level: a platform_controller process takes a gain set through its set_parameters service
+from its next tick on (its wheel torque is the library's with the new gain), refuses a bad value with a reason
+naming the gain and its range, and reports the change on /diagnostics, which the bag analysis lists."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from mm_bringup import analysis
+from mm_bringup.bag import BagWriter, read_topics
+from mm_description import topics
+from mm_description.dynamics import Model
+from mm_description.params import PAPER
+from nav_msgs.msg import Odometry
+from node_processes import start, stop
+from peer import DIAG_QOS, Peer
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+
+from mm_control import conversions as conv
+from mm_control.gains import SCHEMA, PlatformGains, load_gains
+from mm_control.platform import PlatformController
+from mm_control.trajectory import load_trajectory
+
+GAINS = load_gains()
+TRAJ = load_trajectory("paper")
+SEC = 1_000_000_000
+NODE = "platform_controller"
+INPUTS: dict[str, type] = {"/odom": Odometry, "/joint_states": JointState,
+                           "/mm/reference/platform": MultiDOFJointTrajectory, "/mm/reference/arm": JointTrajectory}
+OUTPUTS: dict[str, type] = {"/mm/platform/wheel_effort": JointState}
+
+
+class GainPeer(Peer):
+    """The peer of one platform_controller: its inputs, its wheel effort, every /diagnostics message as received
+    (bytes, as the recorder stores them), and a client of its set_parameters service."""
+
+    def __init__(self, domain: int) -> None:
+        super().__init__("live_gains_test", domain, INPUTS, OUTPUTS)
+        self.diagnostics_raw: list[bytes] = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics_raw.append, DIAG_QOS,
+                                      raw=True)
+        self.set_client = self.node.create_client(SetParameters, f"/{NODE}/set_parameters")
+
+    def set_gain(self, name: str, value: Any) -> tuple[bool, str]:
+        """Call set_parameters with one parameter; its (successful, reason)."""
+        self.spin_until(self.set_client.service_is_ready, f"the /{NODE}/set_parameters service")
+        msg: ParameterMsg = Parameter(name, value=value).to_parameter_msg()
+        future = self.set_client.call_async(SetParameters.Request(parameters=[msg]))
+        self.spin_until(future.done, f"the answer to setting {name}")
+        result = future.result().results[0]
+        return result.successful, result.reason
+
+    def tick(self, t: float, seed: int) -> tuple[int, np.ndarray]:
+        """Publish the inputs of one tick at `t` [s] (:func:`_inputs`), wait for its wheel effort; its stamp [ns]
+        and the effort [N m]."""
+        stamp = int(round(t * SEC))
+        for topic, msg in _inputs(t, seed, stamp).items():
+            self.pub[topic].publish(msg)
+        self.spin_until(lambda: stamp in self.by_stamp("/mm/platform/wheel_effort"), f"wheel effort at {t} s")
+        return stamp, np.array(self.by_stamp("/mm/platform/wheel_effort")[stamp].effort)
+
+
+def _inputs(t: float, seed: int, stamp: int) -> dict[str, Any]:
+    """/odom, /joint_states and both references at `t`: a state near the paper reference (seeded noise)."""
+    rng = np.random.default_rng(seed)
+    ref = TRAJ.reference(t)
+    q = np.concatenate([ref.platform.q_v_r, ref.arm.q_r_des]) + rng.normal(0.0, 0.03, 6)
+    nu = np.concatenate([ref.platform.V_ref, ref.arm.q_r_des_dot]) + rng.normal(0.0, 0.05, 5)
+    odom = Odometry()
+    odom.header.stamp = conv.ns_to_stamp(stamp)
+    odom.header.frame_id, odom.child_frame_id = topics.ODOM_FRAME, topics.BASE_FRAME
+    odom.pose.pose.position.x, odom.pose.pose.position.y = float(q[0]), float(q[1])
+    odom.pose.pose.orientation = conv.quaternion_from_yaw(float(q[2]))
+    odom.twist.twist.linear.x, odom.twist.twist.angular.z = float(nu[0]), float(nu[1])
+    joints = JointState()
+    joints.header.stamp = conv.ns_to_stamp(stamp)
+    joints.name = [*topics.WHEEL_JOINTS, *topics.ARM_JOINTS]
+    joints.position = [0.0, 0.0, *(float(v) for v in q[3:])]
+    joints.velocity = [0.0, 0.0, *(float(v) for v in nu[2:])]
+    joints.effort = [0.0] * 5
+    return {"/odom": odom, "/joint_states": joints,
+            "/mm/reference/platform": conv.platform_reference_to_msg(ref.platform, stamp, frame_id=topics.ODOM_FRAME),
+            "/mm/reference/arm": conv.arm_reference_to_msg(ref.arm, stamp, arm_joints=topics.ARM_JOINTS)}
+
+
+def _library_torque(t: float, seed: int, stamp: int, law: PlatformController) -> np.ndarray:
+    """The wheel torque of `law` on the converted inputs of :func:`_inputs`."""
+    msgs = _inputs(t, seed, stamp)
+    q_v, V = conv.odometry_from_msg(msgs["/odom"], frame_id=topics.ODOM_FRAME, child_frame_id=topics.BASE_FRAME)
+    q_r, q_r_dot = conv.joint_state_from_msg(msgs["/joint_states"], arm_joints=topics.ARM_JOINTS,
+                                             wheel_joints=topics.WHEEL_JOINTS)
+    out = law.compute(np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot]),
+                      conv.platform_reference_from_msg(msgs["/mm/reference/platform"]),
+                      conv.arm_reference_from_msg(msgs["/mm/reference/arm"], arm_joints=topics.ARM_JOINTS))
+    return out.tau_v
+
+
+def _law(K_dv: list[float] | None = None, **kinematic: float) -> PlatformController:
+    """The library's platform law with the shipped gains but `K_dv` and `kinematic` (kx, k1, k2)."""
+    platform = GAINS.platform if K_dv is None else PlatformGains(K_dv=K_dv)
+    return PlatformController(Model(PAPER), kinematic=dataclasses.replace(GAINS.kinematic, **kinematic),
+                              platform=platform, arm=GAINS.arm)
+
+
+@pytest.fixture
+def peer(ros_domain: int) -> Iterator[GainPeer]:
+    # diagnostics_period is long: the only /diagnostics at a tick is the gain change's (plus idle reports)
+    procs = start({NODE: []}, ros_domain, params=("diagnostics_period:=100000",))
+    p = GainPeer(ros_domain)
+    try:
+        yield p
+    finally:
+        p.close()
+        outputs = stop(procs)
+        assert procs[NODE].returncode == 0, outputs[NODE]
+        assert "Traceback" not in outputs[NODE], outputs[NODE]
+
+
+def _gain_reports(raw: list[bytes]) -> list[tuple[int, dict[str, str]]]:
+    """(stamp [ns], values) of every "gains changed" status among the received /diagnostics."""
+    from rclpy.serialization import deserialize_message  # noqa: PLC0415
+
+    reports = []
+    for data in raw:
+        msg = deserialize_message(data, DiagnosticArray)
+        for status in msg.status:
+            if status.name == NODE and status.message == "gains changed":
+                reports.append((conv.stamp_to_ns(msg.header.stamp), {kv.key: kv.value for kv in status.values}))
+    return reports
+
+
+def test_a_gain_set_live_drives_the_next_tick_and_is_reported_and_a_bad_one_is_refused(
+        peer: GainPeer, tmp_path: Path) -> None:
+    p = peer
+    p.wait_matched(list(INPUTS), list(OUTPUTS))
+    t0, t1, t2, t3 = 5.0, 5.002, 5.004, 5.006
+
+    stamp0, tau0 = p.tick(t0, 0)
+    np.testing.assert_allclose(tau0, _library_torque(t0, 0, stamp0, _law()), rtol=1e-12, atol=1e-14)
+
+    assert p.set_gain("kx", 2.0) == (True, "")
+    stamp1, tau1 = p.tick(t1, 1)
+    np.testing.assert_allclose(tau1, _library_torque(t1, 1, stamp1, _law(kx=2.0)), rtol=1e-12, atol=1e-14)
+    assert not np.allclose(tau1, _library_torque(t1, 1, stamp1, _law()), rtol=1e-6), "kx does not change the torque"
+
+    # refused: 0 (inside the descriptor's closed range, outside the open one of the schema), a negative value
+    # (outside the descriptor's range), an indefinite matrix, a model parameter; the gain stays 2.0
+    ok, reason = p.set_gain("kx", 0.0)
+    assert not ok and "kx = 0.0" in reason and SCHEMA["kx"].allowed in reason, reason
+    ok, reason = p.set_gain("kx", -1.0)
+    assert not ok and "kx" in reason and "Min: 0.0" in reason and f"Max: {SCHEMA['kx'].upper}" in reason, reason
+    ok, reason = p.set_gain("K_dv", [1.0, 2.0, 2.0, 1.0])
+    assert not ok and "K_dv" in reason and "smallest eigenvalue" in reason and "> 0" in reason, reason
+    ok, reason = p.set_gain("model.d", 0.2)
+    assert not ok and "read-only" in reason and "model.d" in reason, reason
+    stamp2, tau2 = p.tick(t2, 2)
+    np.testing.assert_allclose(tau2, _library_torque(t2, 2, stamp2, _law(kx=2.0)), rtol=1e-12, atol=1e-14)
+
+    assert p.set_gain("K_dv", [5.0, 0.2]) == (True, "")
+    stamp3, tau3 = p.tick(t3, 3)
+    np.testing.assert_allclose(tau3, _library_torque(t3, 3, stamp3, _law(kx=2.0, K_dv=[5.0, 0.2])), rtol=1e-12,
+                               atol=1e-14)
+
+    # /diagnostics: one report per change, stamped with the first tick that used it, new and old values
+    p.spin_until(lambda: len(_gain_reports(p.diagnostics_raw)) >= 2, "both gain-change reports")
+    reports = _gain_reports(p.diagnostics_raw)
+    assert [stamp for stamp, _ in reports] == [stamp1, stamp3]
+    assert (reports[0][1]["gain.kx"], reports[0][1]["gain.kx.old"]) == ("2.0", "1.5")
+    assert (reports[1][1]["gain.K_dv"], reports[1][1]["gain.K_dv.old"]) == ("[5.0, 0.2]", "[3.9, 0.09]")
+    assert "gain.K_dv" not in reports[0][1] and "gain.kx" not in reports[1][1]
+
+    # the bag analysis lists them from the recorded /diagnostics (the received bytes, as the recorder stores them)
+    bag = tmp_path / "bag"
+    with BagWriter(bag) as writer:
+        for k, data in enumerate(p.diagnostics_raw):
+            writer.write(topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.type, data, k + 1)
+    changes = analysis.gain_changes(read_topics(bag, topics=[topics.DIAGNOSTICS.name])[topics.DIAGNOSTICS.name])
+    assert changes == [{"t_s": pytest.approx(t1, abs=1e-12), "node": NODE, "name": "kx", "old": 1.5, "new": 2.0},
+                       {"t_s": pytest.approx(t3, abs=1e-12), "node": NODE, "name": "K_dv", "old": [3.9, 0.09],
+                        "new": [5.0, 0.2]}]
+    assert json.loads(json.dumps(changes)) == changes  # metrics.json holds them as they are
+    assert analysis.format_gain_change(changes[0]) == f"t = {t1:.4f} s  {NODE}  kx: 1.5 -> 2.0"
+
+
+def _still_run(n: int, gain_changes: list[dict[str, Any]]) -> analysis.RunData:
+    """A run of `n` ticks at rest on the reference (all errors zero) with the given gain changes."""
+    z = np.zeros
+    return analysis.RunData(t=np.arange(n) * 0.002, gt_odom=z((n, 5)), odom=z((n, 5)), gt_joints=z((n, 15)),
+                            joints=z((n, 15)), ref_platform=z((n, 7)), ref_arm=z((n, 9)), V_des=z((n, 7)),
+                            ee_des=z((n, 3)), wheel_effort=z((n, 2)), arm_effort=z((n, 3)), gain_changes=gain_changes)
+
+
+def test_metrics_and_report_list_the_gain_changes_only_when_there_are_some(tmp_path: Path) -> None:
+    change = {"t_s": 0.004, "node": NODE, "name": "kx", "old": 1.5, "new": 2.0}
+    metrics = analysis.compute_metrics(_still_run(10, [change]))
+    assert metrics["gain_changes"] == [change]
+    analysis.write_report(metrics, tmp_path / "report.md")
+    assert f"t = 0.0040 s  {NODE}  kx: 1.5 -> 2.0" in (tmp_path / "report.md").read_text(encoding="utf-8")
+
+    quiet = analysis.compute_metrics(_still_run(10, []))
+    assert "gain_changes" not in quiet
+    analysis.write_report(quiet, tmp_path / "quiet.md")
+    assert "Gain changes" not in (tmp_path / "quiet.md").read_text(encoding="utf-8")
