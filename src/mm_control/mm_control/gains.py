@@ -1,11 +1,14 @@
 """Controller gains as frozen, self-validating configs, and their loader (paper Section 5).
 
 The values live once, in ``mm_control/config/gains.yaml`` (ROS 2 params-file format keyed by node
-name); :func:`load_gains` reads it. Every check raises :class:`mm_description.errors.ConfigError`
-naming the field, the value and the allowed range.
+name); :func:`load_gains` reads it. What each gain is (shape, unit, range, meaning, live or not) lives
+once, in :data:`SCHEMA`: the file, the nodes' parameters and their live changes are validated by it.
+Every check raises :class:`mm_description.errors.ConfigError` naming the field, the value and the
+allowed range.
 
-Matrix gains are given either as their diagonal (a list of n numbers) or as n rows of n numbers;
-they are stored as read-only (n, n) float arrays and must be symmetric positive definite.
+Matrix gains are given either as their diagonal (a list of n numbers), as n rows of n numbers, or as
+n*n numbers row-major; they are stored as read-only (n, n) float arrays and must be symmetric with
+every eigenvalue in the gain's range.
 """
 
 from __future__ import annotations
