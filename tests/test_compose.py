@@ -17,10 +17,11 @@ from pathlib import Path
 
 import yaml
 
-from mm_bringup.bag import bag_info, read_messages
+from mm_bringup.bag import bag_info
 from mm_bringup.bench import bridge_loop_stats
 from mm_bringup.processes import find_executable, ros_environment
 from mm_bringup.run import RunOptions, execute, prepare
+from mm_bringup.testing import bag_payloads
 from mm_description import topics as T
 
 DURATION_S = 2.0
@@ -38,17 +39,9 @@ def _run(tmp_path: Path, name: str, *, compose: bool) -> Path:
     return result.out / "bag"
 
 
-def payloads(bag: Path) -> dict[str, list[bytes]]:
-    """Raw CDR payloads of the bag, per topic, in file order."""
-    out: dict[str, list[bytes]] = {}
-    for m in read_messages(bag):
-        out.setdefault(m.topic, []).append(bytes(m.data))
-    return out
-
-
 def test_a_composed_run_records_the_payloads_of_the_process_graph(tmp_path: Path) -> None:
     composed, separate = _run(tmp_path, "composed", compose=True), _run(tmp_path, "separate", compose=False)
-    a, b = payloads(composed), payloads(separate)
+    a, b = bag_payloads(composed), bag_payloads(separate)
     assert set(a) == set(b)
     ticks = round(DURATION_S * 500)
     for topic in sorted(set(a) - {T.DIAGNOSTICS.name, T.ROBOT_DESCRIPTION.name}):

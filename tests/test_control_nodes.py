@@ -13,12 +13,11 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 from mm_bringup.processes import find_executable, lease_domain
+from mm_bringup.testing import CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, NodeProcesses, Peer
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
 from nav_msgs.msg import Odometry
-from node_processes import start, stop
-from peer import CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, Peer
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -42,16 +41,14 @@ def harness() -> Iterator[Peer]:
 
 
 def _harness(domain: int) -> Iterator[Peer]:
-    procs = start(CONTROL_NODES, domain)
+    procs = NodeProcesses(domain)
+    procs.start(CONTROL_NODES)
     h = Peer("control_nodes_test", domain, CONTROL_INPUTS, CONTROL_OUTPUTS)
     try:
         yield h
     finally:
         h.close()
-        outputs = stop(procs)
-        for name, proc in procs.items():
-            assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"
-            assert "Traceback" not in outputs[name], outputs[name]
+        procs.assert_clean_exit()
 
 
 # -------------------------------------------------------------------------------- messages

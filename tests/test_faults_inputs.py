@@ -30,12 +30,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from mm_bringup.processes import lease_domain
+from mm_bringup.testing import (CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, DESIRED_VELOCITY, Peer,
+                                assert_clean_exit, start_nodes, stop_nodes)
 from mm_control import conversions as conv
 from mm_control.nodes.common import MAX_FUTURE_NS
 from mm_control.trajectory import load_trajectory
 from mm_description import topics
-from node_processes import start, stop
-from peer import CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, DESIRED_VELOCITY, Peer
 
 SEC = 1_000_000_000
 DT = 2_000_000
@@ -147,7 +147,7 @@ def control() -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str]]]]:
 
 
 def _control(domain: int) -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str]]]]:
-    procs = start(CONTROL_NODES, domain)
+    procs = start_nodes(CONTROL_NODES, domain)
     peer = Peer("faults_peer", domain, CONTROL_INPUTS, CONTROL_OUTPUTS)
     try:
         yield peer, procs
@@ -155,10 +155,9 @@ def _control(domain: int) -> Iterator[tuple[Peer, dict[str, subprocess.Popen[str
         rejected = {name: [t for t in INPUTS.get(name, []) if peer.counter(name, f"rejected.{t}") > 0]
                     for name in procs}
         peer.close()
-        outputs = stop(procs)
-        for name, proc in procs.items():
-            assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"
-            assert "Traceback" not in outputs[name], outputs[name]
+        outputs = stop_nodes(procs)
+        assert_clean_exit(procs, outputs)
+        for name in procs:
             for topic in rejected[name]:  # the log is throttled per topic: one topic never hides another
                 assert f"rejected a message on {topic} " in outputs[name], f"{name}, {topic}:\n{outputs[name]}"
 
@@ -243,8 +242,8 @@ def test_the_trajectory_generator_rejects_clock_from_the_past_and_far_future(con
 
 def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_bridge(ros_domain: int) -> None:
     domain = ros_domain
-    proc = start({"bridge": ["plant:=model", "hardware:=ideal", "mode:=lockstep", "lockstep_timeout_s:=0.05",
-                             "duration_s:=60.0", "diagnostics_period_ticks:=1"]}, domain, params=())["bridge"]
+    proc = start_nodes({"bridge": ["plant:=model", "hardware:=ideal", "mode:=lockstep", "lockstep_timeout_s:=0.05",
+                                   "duration_s:=60.0", "diagnostics_period_ticks:=1"]}, domain, params=())["bridge"]
     wheel, arm = topics.WHEEL_EFFORT.name, topics.ARM_EFFORT.name
     peer = Peer("faults_peer", domain, {wheel: JointState, arm: JointState},
                 {"/joint_states": JointState, "/odom": Odometry, "/ground_truth/odom": Odometry,
@@ -291,7 +290,7 @@ def test_every_malformed_effort_command_is_rejected_counted_and_survived_by_the_
         assert all(not any(m.effort) for m in p.received["/ground_truth/joint_states"])
     finally:
         p.close()
-        output = stop({"bridge": proc})["bridge"]
+        output = stop_nodes({"bridge": proc})["bridge"]
     assert proc.returncode == 0, output
     assert "Traceback" not in output, output
     for topic in (wheel, arm):  # logged per topic: the wheels' faults do not hide the arm's

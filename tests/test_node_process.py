@@ -13,7 +13,8 @@ import threading
 import time
 
 import pytest
-from node_processes import STOP_TIMEOUT_S, stack_dump, start
+
+from mm_bringup.testing import STOP_TIMEOUT_S, stack_dump, start_nodes
 
 READY_TIMEOUT_S = 60.0  # a failure bound for start-up, never a timing assertion
 #: executable, extra parameters, the log line that says it is up
@@ -26,7 +27,7 @@ NODES = {
 
 def _start(name: str, domain: int) -> tuple[subprocess.Popen[str], list[str], threading.Event, threading.Thread]:
     params, ready_text = NODES[name]
-    proc = start({name: params}, domain, params=())[name]
+    proc = start_nodes({name: params}, domain, params=())[name]
     lines: list[str] = []
     ready = threading.Event()
 

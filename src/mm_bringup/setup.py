@@ -27,5 +27,7 @@ setup(
     extras_require={"pip": ["numpy", "PyYAML", "matplotlib", "mcap", "rosbags", "ray", "scipy", "pyarrow", "optuna", "mm_description", "mm_control", "mm_sim"]},
     zip_safe=False,
     entry_points={"console_scripts": ["mm = mm_bringup.cli:main", "recorder = mm_bringup.nodes.recorder:main", "replay = mm_bringup.nodes.replay:main",
-                                        "container = mm_bringup.nodes.container:main"]},
+                                        "container = mm_bringup.nodes.container:main"],
+                  # the test kit's fixtures in every pytest run (docs/testing.md); `-p no:mm_bringup` turns it off
+                  "pytest11": ["mm_bringup = mm_bringup.testing.plugin"]},
 )
