@@ -44,7 +44,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         plant=args.plant, duration_s=args.duration, seed=args.seed, realtime=args.realtime,
         control_rate_hz=args.control_rate, out=args.out, overrides=tuple(args.param or ()),
         robot=tuple(args.robot or ()), model=tuple(args.model or ()),
-        domain_id=args.domain_id, progress=not args.no_progress, compose=args.compose,
+        domain_id=args.domain_id, progress=not args.no_progress, compose=args.compose, without=args.without,
     )
     return main_run(options)
 
@@ -115,6 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--compose", action="store_true",
                      help="every node in one process on one executor (the `container` executable) instead of "
                           "a process per node: same nodes, topics and bag, less DDS cost per tick")
+    run.add_argument("--without", default=None, metavar="NODE",
+                     help="leave out one of our nodes (platform_controller, arm_controller, computed_torque_controller "
+                          "or trajectory_generator) and wait for a node of yours on the run's domain that publishes "
+                          "its topics (docs/extending.md)")
     run.set_defaults(func=_cmd_run)
 
     an = sub.add_parser("analyze", help="metrics.json, report.md and the paper's figures from a bag")

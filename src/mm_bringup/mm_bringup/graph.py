@@ -42,15 +42,40 @@ EXECUTABLES = {
 }
 
 
-def node_names(controller: Controller) -> tuple[str, ...]:
-    """The graph's nodes in start order; the bridge last, since it starts the clock."""
+#: The nodes `mm run --without` may leave out, for a node of the user's serving the same topics (docs/extending.md).
+REPLACEABLE = ("platform_controller", "arm_controller", "computed_torque_controller", "trajectory_generator")
+#: Endpoint.node of a left-out node's publications: any node (the left-out node was their only publisher).
+ANY_NODE = "*"
+
+
+def seen(endpoint: Endpoint, nodes: set[str]) -> bool:
+    """Whether `endpoint` is among the endpoints of `nodes` (names of the nodes seen on its topic and side)."""
+    return bool(nodes) if endpoint.node == ANY_NODE else endpoint.node in nodes
+
+
+def check_without(controller: Controller, without: str | None) -> None:
+    """ConfigError unless `without` is None or a node of `controller`'s graph that may be left out."""
+    if without is None:
+        return
+    allowed = [n for n in REPLACEABLE if n in node_names(controller)]
+    if without not in allowed:
+        other = sorted(set(REPLACEABLE) - set(allowed))
+        raise ConfigError("--without", without, f"one of {', '.join(allowed)} with --controller {controller.value} "
+                          f"({', '.join(other)} with the other controller; the bridge and the recorder always run)")
+
+
+def node_names(controller: Controller, without: str | None = None) -> tuple[str, ...]:
+    """The graph's nodes in start order, the bridge last, since it starts the clock; `without` left out."""
     control = (("platform_controller", "arm_controller") if controller is Controller.DECENTRALIZED
                else ("computed_torque_controller",))
-    return ("recorder", "trajectory_generator", *control, "bridge")
+    return tuple(n for n in ("recorder", "trajectory_generator", *control, "bridge") if n != without)
 
 
-def endpoints(controller: Controller) -> tuple[Endpoint, ...]:
-    """Every publisher/subscriber pair of the contract (docs/design.md §3) for this controller."""
+def endpoints(controller: Controller, without: str | None = None) -> tuple[Endpoint, ...]:
+    """Every publisher/subscriber pair of the contract (docs/design.md §3) for this controller.
+
+    With `without` (a node left out, :func:`check_without`): each topic it publishes needs a publisher that
+    may be any node (:data:`ANY_NODE`); what it subscribes is that node's own business."""
     decentralized = controller is Controller.DECENTRALIZED
     platform_node = "platform_controller" if decentralized else "computed_torque_controller"
     arm_node = "arm_controller" if decentralized else "computed_torque_controller"
@@ -85,8 +110,9 @@ def endpoints(controller: Controller) -> tuple[Endpoint, ...]:
     if decentralized:
         pubs[T.PLATFORM_DESIRED_VELOCITY.name] = ("platform_controller",)
         subs[T.PLATFORM_DESIRED_VELOCITY.name] = ("arm_controller", "recorder")
-    out = [Endpoint(topic, node, True) for topic, nodes in pubs.items() for node in nodes]
-    out += [Endpoint(topic, node, False) for topic, nodes in subs.items() for node in nodes]
+    out = [Endpoint(topic, ANY_NODE if node == without else node, True) for topic, nodes in pubs.items()
+           for node in nodes]
+    out += [Endpoint(topic, node, False) for topic, nodes in subs.items() for node in nodes if node != without]
     return tuple(out)
 
 

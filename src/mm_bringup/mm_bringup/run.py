@@ -38,7 +38,16 @@ import yaml
 
 from mm_bringup import analysis
 from mm_bringup.bag import BagDamagedError, bag_info, recover
-from mm_bringup.graph import EXECUTABLES, Controller, check_parameter, endpoints, node_names, per_tick_topics
+from mm_bringup.graph import (
+    ANY_NODE,
+    EXECUTABLES,
+    Controller,
+    check_parameter,
+    check_without,
+    endpoints,
+    node_names,
+    per_tick_topics,
+)
 from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, lease_domain, ros_environment
 from mm_description.errors import ConfigError, MmError
 from mm_description.params import PAPER, RobotParams, apply_overrides, as_dict, from_dict, parse_override_items
@@ -77,6 +86,8 @@ class RunOptions:
     progress: bool = True
     analyse: bool = True
     compose: bool = False
+    #: A node left out (graph.REPLACEABLE) for one of the user's serving its topics (docs/extending.md).
+    without: str | None = None
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
@@ -127,6 +138,7 @@ def prepare(options: RunOptions) -> PreparedRun:
 
     if options.plant not in ("pybullet", "model"):
         raise ConfigError("--plant", options.plant, "pybullet or model")
+    check_without(options.controller, options.without)
     gains = load_gains(options.gains)
     hardware_is_file = Path(options.hardware).suffix in (".yaml", ".yml")
     hardware = load_hardware_file(options.hardware) if hardware_is_file else load_preset(options.hardware)
@@ -160,6 +172,8 @@ def prepare(options: RunOptions) -> PreparedRun:
         params["bridge"]["hardware"] = options.hardware
     for text in options.overrides:
         node, name, value = parse_override(text)
+        if node == options.without:
+            raise ConfigError("--param", text, f"a parameter of a node the run starts ({node} is left out: --without)")
         if name.startswith(("model.", "robot.")):  # a nested field of the mapping written above
             params[node][name.split(".", 1)[0]][name.split(".", 1)[1]] = value
         else:
@@ -176,7 +190,7 @@ def prepare(options: RunOptions) -> PreparedRun:
             "plant": options.plant, "seed": options.seed,
             "control_rate_hz": rate, "duration_s": duration, "realtime": options.realtime,
             "robot_overrides": list(options.robot), "model_overrides": list(options.model),
-            "robot": as_dict(robot), "model": as_dict(model)}
+            "robot": as_dict(robot), "model": as_dict(model), "without": options.without}
     return PreparedRun(options, Path(out), params, duration, rate, domain, info)
 
 
@@ -191,7 +205,7 @@ def _pick_domain() -> int | None:
 def write_params_file(run: PreparedRun, path: Path) -> None:
     """The ROS 2 parameters file of the run: one section per node, plus use_sim_time for all."""
     doc: dict[str, Any] = {"/**": {"ros__parameters": {"use_sim_time": True}}}
-    for node in node_names(run.options.controller):
+    for node in node_names(run.options.controller, run.options.without):
         values = dict(run.node_parameters.get(node, {}))
         if node == "recorder":
             values["output"] = str((run.out / "bag").resolve())
@@ -253,7 +267,7 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
     write_params_file(run, params_path)
     (run.out / "run.json").write_text(json.dumps({**run.info, "domain_id": domain}, indent=2) + "\n")
     env = ros_environment(domain_id=domain)
-    names = node_names(run.options.controller)
+    names = node_names(run.options.controller, run.options.without)
     failures: list[str] = []
     t_start = time.monotonic()
     group = ProcessGroup(env=env, log_dir=run.out / "logs")
@@ -271,7 +285,7 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
             for name in names:
                 group.start(NodeSpec(name=name, executable=EXECUTABLES[name], ros_args=ros_args))
             bridge = group.nodes["bridge"]
-        expected = endpoints(run.options.controller)
+        expected = endpoints(run.options.controller, run.options.without)
         died: list[RunningNode] = []
 
         def collect() -> None:
@@ -283,8 +297,9 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
             return bool(died) or bridge.returncode is not None or not supervisor.missing(expected)
 
         if not supervisor.spin_until(graph_ready, timeout_s=run.options.graph_timeout_s):
-            missing = ", ".join(f"{'pub' if e.publisher else 'sub'} {e.node} {e.topic}"
-                                for e in supervisor.missing(expected)[:8])
+            missing = ", ".join(f"{'pub' if e.publisher else 'sub'} "
+                                f"{f'your node (--without {run.options.without})' if e.node == ANY_NODE else e.node} "
+                                f"{e.topic}" for e in supervisor.missing(expected)[:8])
             failures.append(f"the graph did not form within {run.options.graph_timeout_s:.0f} s; missing: {missing}")
         else:
             def bridge_done() -> bool:
@@ -389,6 +404,8 @@ def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = No
         robot = from_dict(info.get("robot") or {})
         lyap = analysis.lyapunov_series(run, K=load_gains(info.get("gains")).arm.K, params=robot)
     metrics = analysis.compute_metrics(run, info=info, V3=None if lyap is None else lyap["V3"])
+    if info.get("without"):  # a node of the user's served these topics (`mm run --without`)
+        metrics["without"] = info["without"]
     figures = write_figures(run, out / "figures", controller=str(metrics["controller"]),
                             arm_window_s=tuple(metrics["window"]["arm_s"]), lyapunov=lyap, workers=figure_workers)
     analysis.write_metrics(metrics, out / "metrics.json")
@@ -414,6 +431,8 @@ def summarize(result: RunResult) -> str:
         paper = analysis.PAPER_RMSE.get(str(m["controller"]))
         if paper:
             cols["paper"] = paper
+        if m.get("without"):
+            lines.append(f"{m['without']}: left out (--without), a node of yours in its place")
         lines += [analysis.format_table(cols, title=f"RMSE {m['controller']}"), ""]
     lines.append(f"run directory: {result.out}  (report: {result.out / 'report.md'})")
     lines.append(f"wall time {result.wall_s:.1f} s")

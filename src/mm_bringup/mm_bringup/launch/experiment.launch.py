@@ -27,6 +27,8 @@ ARGUMENTS = {
     "duration_s": ("0", "run length [s]; 0 = the trajectory's duration"),
     "record": ("true", "start the MCAP recorder"),
     "bag": ("mm_bag", "output directory of the recorder (a rosbag2 directory)"),
+    "without": ("", "one of our nodes to leave out for yours (platform_controller, arm_controller, "
+                    "computed_torque_controller, trajectory_generator); empty: none (docs/extending.md)"),
 }
 
 
@@ -53,7 +55,7 @@ def _nodes(context: LaunchContext) -> list[Node]:
         bridge["duration_s"] = float(arg["duration_s"])
     nodes.append(Node(package="mm_sim", executable="bridge", name="bridge", parameters=[common, bridge],
                       output="screen"))
-    return nodes
+    return [n for n in nodes if n.node_executable != arg["without"]]  # each executable is named after its node
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -17,7 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from mm_bringup.graph import Endpoint
+from mm_bringup.graph import Endpoint, seen
 from mm_description import topics as T
 
 
@@ -49,7 +49,7 @@ class Supervisor:
             return 0
 
     def missing(self, expected: Iterable[Endpoint]) -> list[Endpoint]:
-        """Endpoints of `expected` not (yet) visible in the graph."""
+        """Endpoints of `expected` not (yet) visible in the graph (:func:`mm_bringup.graph.seen`)."""
         out = []
         cache: dict[tuple[str, bool], set[str]] = {}
         for ep in expected:
@@ -58,7 +58,7 @@ class Supervisor:
                 infos = (self.node.get_publishers_info_by_topic(ep.topic) if ep.publisher
                          else self.node.get_subscriptions_info_by_topic(ep.topic))
                 cache[key] = {info.node_name for info in infos}
-            if ep.node not in cache[key]:
+            if not seen(ep, cache[key]):
                 out.append(ep)
         return out
 
