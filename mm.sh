@@ -12,7 +12,8 @@ python="${PYTHON:-python3}"
 
 # Reinstall only when this script, the pins or a package's metadata change. Two mm.sh started at once (a test run
 # beside `mm.sh run`) take turns: the lock on .venv.lock serializes the check and the install.
-want="$(cat "$root/mm.sh" "$root/constraints.txt" "$root"/src/*/setup.py "$root"/src/*/package.xml | sha256sum | cut -d' ' -f1)"
+want="$(cat "$root/mm.sh" "$root/constraints.txt" "$root"/src/*/setup.py "$root"/src/*/package.xml \
+  "$root"/examples/*/setup.py | sha256sum | cut -d' ' -f1)"
 exec 9>"$root/.venv.lock"
 flock 9
 [ -x "$venv/bin/python" ] || "$python" -m venv "$venv"
@@ -21,7 +22,7 @@ if [ "$(cat "$venv/.mm-installed" 2>/dev/null)" != "$want" ]; then
   "$venv/bin/pip" install --quiet --disable-pip-version-check -c "$root/constraints.txt" \
     "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces pytest mcap-ros2-support py-spy \
     -e "$root/src/mm_description[pip]" -e "$root/src/mm_control[pip]" \
-    -e "$root/src/mm_sim[pip]" -e "$root/src/mm_bringup[pip]"
+    -e "$root/src/mm_sim[pip]" -e "$root/src/mm_bringup[pip]" -e "$root/examples/mm_example_controller"
   echo "$want" > "$venv/.mm-installed"
 fi
 flock -u 9

@@ -1,0 +1,108 @@
+"""pd_arm_controller: a PD joint controller for the arm, in place of the paper's arm_controller.
+
+Per control tick t_k, when /joint_states and /mm/reference/arm stamped t_k are both in, it publishes
+/mm/arm/joint_effort stamped t_k: tau = Kp (q_r_des - q_r) + Kd (q_r_des_dot - q_r_dot) [N m] (pd.py).
+The stamp is what drives the lockstep: the bridge steps the plant to t_k+1 once both torques stamped
+t_k are in, so exactly one command per state, with the state's stamp.
+
+Written against ROS message types only (no mm package): topic names, joint names and the QoS are the
+experiment's contract (docs/graph.md), given here as parameters with the contract's values as defaults.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from mm_example_controller.pd import check_gains, pd_torque
+
+#: The contract's QoS of every per-tick topic: reliable, transient local, keep the last 500.
+PER_TICK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Ticks kept while waiting for the other input of the same stamp.
+PENDING = 50
+
+
+def stamp_ns(msg: JointState | JointTrajectory) -> int:
+    """The header stamp of `msg` [ns]."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class PdArmController(Node):
+    """The rclpy node: matches the state and the reference of each tick on their stamps, publishes the PD torque."""
+
+    def __init__(self) -> None:
+        super().__init__("pd_arm_controller")
+        self.joints = list(self.declare_parameter("arm_joints", ["arm_joint_1", "arm_joint_2", "arm_joint_3"]).value)
+        self.kp = check_gains("kp", self.declare_parameter("kp", [20.0, 20.0, 10.0]).value, len(self.joints))
+        self.kd = check_gains("kd", self.declare_parameter("kd", [0.5, 0.5, 0.3]).value, len(self.joints))
+        topic = {name: self.declare_parameter(f"{name}_topic", default).value for name, default in (
+            ("joint_states", "/joint_states"), ("arm_reference", "/mm/reference/arm"),
+            ("joint_effort", "/mm/arm/joint_effort"))}
+        self.states: dict[int, tuple[list[float], list[float]]] = {}  # stamp -> (q_r, q_r_dot)
+        self.references: dict[int, tuple[list[float], list[float]]] = {}  # stamp -> (q_r_des, q_r_des_dot)
+        self.pub = self.create_publisher(JointState, topic["joint_effort"], PER_TICK_QOS)
+        self.create_subscription(JointState, topic["joint_states"], self.on_state, PER_TICK_QOS)
+        self.create_subscription(JointTrajectory, topic["arm_reference"], self.on_reference, PER_TICK_QOS)
+        self.get_logger().info(f"ready: kp={self.kp}, kd={self.kd}, joints={self.joints}")
+
+    def on_state(self, msg: JointState) -> None:
+        index = {name: i for i, name in enumerate(msg.name)}
+        if not all(j in index for j in self.joints) or len(msg.velocity) != len(msg.name):
+            self.get_logger().warning(f"ignored a joint state without {self.joints} and their velocities",
+                                      throttle_duration_sec=5.0)
+            return
+        self.states[stamp_ns(msg)] = ([msg.position[index[j]] for j in self.joints],
+                                      [msg.velocity[index[j]] for j in self.joints])
+        self.answer(stamp_ns(msg))
+
+    def on_reference(self, msg: JointTrajectory) -> None:
+        if list(msg.joint_names) != self.joints or not msg.points:
+            self.get_logger().warning(f"ignored a reference whose joints are not {self.joints}",
+                                      throttle_duration_sec=5.0)
+            return
+        point = msg.points[0]
+        self.references[stamp_ns(msg)] = (list(point.positions), list(point.velocities))
+        self.answer(stamp_ns(msg))
+
+    def answer(self, stamp: int) -> None:
+        """Publish the torque of tick `stamp` once its state and reference are both in; forget older ticks."""
+        if stamp in self.states and stamp in self.references:
+            (q, q_dot), (q_des, q_des_dot) = self.states[stamp], self.references[stamp]
+            out = JointState(name=self.joints, effort=pd_torque(q, q_dot, q_des, q_des_dot, self.kp, self.kd))
+            out.header.stamp.sec, out.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            self.pub.publish(out)
+            for pending in (self.states, self.references):
+                for old in [s for s in pending if s <= stamp]:
+                    del pending[old]
+        for pending in (self.states, self.references):
+            while len(pending) > PENDING:
+                del pending[min(pending)]
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node until SIGINT or SIGTERM (exit status 0); a bad parameter exits 2 naming it."""
+    rclpy.init(args=args)
+    try:
+        node = PdArmController()
+    except ValueError as exc:
+        print(f"pd_arm_controller: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

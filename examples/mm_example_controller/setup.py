@@ -1,0 +1,21 @@
+"""ament_python package mm_example_controller; also installable with pip (`pip install -e examples/mm_example_controller`)."""
+
+from setuptools import find_packages, setup
+
+package_name = "mm_example_controller"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    description="A PD joint controller for the arm: a user's own node in the mm experiment (docs/extending.md).",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml", "README.md"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    entry_points={"console_scripts": ["pd_arm_controller = mm_example_controller.pd_arm_controller:main"]},
+)
