@@ -18,17 +18,14 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from mm_bringup.processes import lease_domain
+from mm_bringup.testing import contract_qos
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
 
-# The contract's QoS (mm_description.topics): per-tick topics are transient local, /diagnostics volatile.
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DIAG_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MODEL = Model(PAPER)
 Q0 = [0.0, 0.0, 0.0, 0.0, 0.6, 0.8]
 
@@ -68,14 +65,15 @@ class Run:
         self.raw: dict[str, list[bytes]] = {t: [] for t in ("/joint_states", "/odom", "/ground_truth/odom")}
         self.diagnostics: dict[str, str] = {}
         n = self.node
-        n.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
-        n.create_subscription(Odometry, "/odom", self.odom.append, QOS)
-        n.create_subscription(Odometry, "/ground_truth/odom", self.truth.append, QOS)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, DIAG_QOS)
+        n.create_subscription(JointState, "/joint_states", self._on_joints, contract_qos("/joint_states"))
+        n.create_subscription(Odometry, "/odom", self.odom.append, contract_qos("/odom"))
+        n.create_subscription(Odometry, "/ground_truth/odom", self.truth.append, contract_qos("/ground_truth/odom"))
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, contract_qos("/diagnostics"))
         for topic, kind in (("/joint_states", JointState), ("/odom", Odometry), ("/ground_truth/odom", Odometry)):
-            n.create_subscription(kind, topic, self.raw[topic].append, QOS, raw=True)
-        self.pub_wheel = n.create_publisher(JointState, "/mm/platform/wheel_effort", QOS)
-        self.pub_arm = n.create_publisher(JointState, "/mm/arm/joint_effort", QOS)
+            n.create_subscription(kind, topic, self.raw[topic].append, contract_qos(topic), raw=True)
+        self.pub_wheel = n.create_publisher(JointState, "/mm/platform/wheel_effort",
+                                            contract_qos("/mm/platform/wheel_effort"))
+        self.pub_arm = n.create_publisher(JointState, "/mm/arm/joint_effort", contract_qos("/mm/arm/joint_effort"))
         args = [sys.executable, "-m", "mm_sim.nodes.bridge", "--ros-args"]
         for key, value in params.items():
             args += ["-p", f"{key}:={_ros_value(value)}"]

@@ -21,7 +21,8 @@ TICKS = round(DURATION_S * 500)
 KP, KD = [20.0, 20.0, 10.0], [0.5, 0.5, 0.3]
 
 
-def test_a_users_arm_controller_drives_the_arm_of_a_lockstep_run_in_place_of_ours(node_processes, mm_run) -> None:  # noqa: ANN001
+def test_a_users_arm_controller_drives_the_arm_of_a_lockstep_run_in_place_of_ours(
+        node_processes, mm_run) -> None:  # noqa: ANN001
     node_processes.start("pd_arm_controller", params=())
     run = mm_run("--without", "arm_controller", "--duration", str(DURATION_S))
     node_processes.assert_clean_exit()
@@ -47,7 +48,8 @@ def test_a_users_arm_controller_drives_the_arm_of_a_lockstep_run_in_place_of_our
 @pytest.mark.parametrize("args", [("--without", "bogus"), ("--without", "bridge"),
                                   ("--without", "arm_controller", "--controller", "computed_torque")],
                          ids=["bogus", "bridge", "not-in-this-graph"])
-def test_a_node_that_cannot_be_left_out_exits_2_naming_those_that_can(args: tuple[str, ...], mm_run) -> None:  # noqa: ANN001
+def test_a_node_that_cannot_be_left_out_exits_2_naming_those_that_can(
+        args: tuple[str, ...], mm_run) -> None:  # noqa: ANN001
     run = mm_run(*args)
     assert run.returncode == 2, run.output
     assert "--without" in run.output and args[1] in run.output, run.output

@@ -1,4 +1,4 @@
-"""ament_python package mm_example_controller; also installable with pip (`pip install -e examples/mm_example_controller`)."""
+"""ament_python package mm_example_controller; pip-installable too (`pip install examples/mm_example_controller`)."""
 
 from setuptools import find_packages, setup
 
