@@ -14,8 +14,7 @@ import time
 import rclpy
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
-from node_processes import start, stop
-from peer import CONTROL_NODES, DESIRED_VELOCITY, TIMEOUT_S
+from mm_bringup.testing import CONTROL_NODES, DESIRED_VELOCITY, TIMEOUT_S, start_nodes, stop_nodes
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
@@ -26,7 +25,7 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from mm_description import topics as T
 
-#: Every input topic of the bridge and the mm_control nodes (as tests/peer.py remaps them apart).
+#: Every input topic of the bridge and the mm_control nodes (as the test kit's CONTROL_NODES remaps them apart).
 INPUTS: dict[str, type] = {
     T.CLOCK.name: Clock, T.JOINT_STATES.name: JointState, T.ODOM.name: Odometry,
     T.REFERENCE_PLATFORM.name: MultiDOFJointTrajectory, T.REFERENCE_ARM.name: JointTrajectory,
@@ -44,7 +43,7 @@ OUTPUTS: dict[str, type] = {
 
 def test_default_qos_publishers_reach_every_input_and_every_per_tick_writer_is_volatile(ros_domain: int) -> None:
     nodes = dict(CONTROL_NODES, bridge=[])
-    procs = start(nodes, ros_domain, params=())
+    procs = start_nodes(nodes, ros_domain, params=())
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=ros_domain)
     node = Node("default_qos_peer", context=context)
@@ -72,6 +71,6 @@ def test_default_qos_publishers_reach_every_input_and_every_per_tick_writer_is_v
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        outputs = stop(procs)
+        outputs = stop_nodes(procs)
     for name, proc in procs.items():
         assert proc.returncode == 0, f"{name} exited with {proc.returncode}:\n{outputs[name]}"

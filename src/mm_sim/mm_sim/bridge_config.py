@@ -72,7 +72,8 @@ PARAMETERS: dict[str, Spec] = {
     "wait_for_nodes": Spec("with wait_for_graph: nodes whose /diagnostics must report each of their subscriptions "
                            "matched with every publisher of its topic in the graph before the first tick (the "
                            "contract's topics are volatile: a reader that matches a writer late misses its "
-                           "first messages)"),
+                           "first messages); any other node that reports them (matched_publishers:<topic>) "
+                           "before the first tick is waited for too"),
     "diagnostics_period_ticks": Spec("publish /diagnostics every this many ticks [-]", 1, 1e9),
     "publish_robot_description": Spec("publish the URDF on robot_description_topic (transient local)"),
     "joint_states_topic": Spec("sensor_msgs/JointState out: wheels (encoders) and arm (servos)"),

@@ -128,11 +128,12 @@ class Bridge(Node):
         self._deadline = 0.0
         self._started = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        #: The nodes the first tick waits for (wait_for_nodes, and the recorder with wait_for_recorder).
+        #: The nodes the first tick waits for (wait_for_nodes, and the recorder with wait_for_recorder), and
+        #: with them any node that reports its readers' matched writers before the first tick.
         self._awaited = set(cfg.wait_for_nodes) | ({RECORDER} if cfg.wait_for_recorder else set())
-        #: Each awaited node's matched-publisher count per topic (its last /diagnostics).
+        #: The matched-publisher count per topic of every node that reports them (its last /diagnostics).
         self._matches: dict[str, dict[str, str]] = {}
-        if self._awaited:
+        if cfg.wait_for_graph:
             self._status_sub = self.create_subscription(
                 conv.DiagnosticArray, cfg.diagnostics_topic, self._on_status,
                 QoSProfile(depth=topics.DIAGNOSTICS.depth, reliability=ReliabilityPolicy.RELIABLE))
@@ -153,14 +154,14 @@ class Bridge(Node):
                 and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0
                 and (not c.wait_for_recorder or (self.pub_truth.get_subscription_count() > 0
                                                  and self.pub_truth_joints.get_subscription_count() > 0))
-                and all(self._node_matched(node) for node in self._awaited))
+                and all(self._node_matched(node) for node in self._awaited | set(self._matches)))
 
     def _on_status(self, msg: conv.DiagnosticArray) -> None:
         prefix = topics.MATCHED_PUBLISHERS
         for status in msg.status:
-            if status.name in self._awaited:
-                self._matches[status.name] = {kv.key[len(prefix):]: kv.value for kv in status.values
-                                              if kv.key.startswith(prefix)}
+            matches = {kv.key[len(prefix):]: kv.value for kv in status.values if kv.key.startswith(prefix)}
+            if matches or status.name in self._awaited:
+                self._matches[status.name] = matches
 
     def _node_matched(self, node: str) -> bool:
         """Whether `node`'s last /diagnostics reports, for every topic it subscribes that has publishers in the
@@ -182,7 +183,7 @@ class Bridge(Node):
             return
         self._started = True
         self._start_timer.cancel()
-        if self._awaited:  # only the start waits for the nodes' reports
+        if self.cfg.wait_for_graph:  # only the start waits for the nodes' reports
             self.destroy_subscription(self._status_sub)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.cfg.mode is Mode.LOCKSTEP:
