@@ -19,8 +19,7 @@ from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
 from nav_msgs.msg import Odometry
-from node_processes import start, stop
-from peer import DIAG_QOS, Peer
+from mm_bringup.testing import Peer, contract_qos, start_nodes, stop_nodes
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
@@ -48,7 +47,8 @@ class GainPeer(Peer):
     def __init__(self, domain: int) -> None:
         super().__init__("live_gains_test", domain, INPUTS, OUTPUTS)
         self.diagnostics_raw: list[bytes] = []
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics_raw.append, DIAG_QOS,
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics_raw.append,
+                                      contract_qos("/diagnostics"),
                                       raw=True)
         self.set_client = self.node.create_client(SetParameters, f"/{NODE}/set_parameters")
 
@@ -116,13 +116,13 @@ def _law(K_dv: list[float] | None = None, **kinematic: float) -> PlatformControl
 @pytest.fixture
 def peer(ros_domain: int) -> Iterator[GainPeer]:
     # diagnostics_period is long: the only /diagnostics at a tick is the gain change's (plus idle reports)
-    procs = start({NODE: []}, ros_domain, params=("diagnostics_period:=100000",))
+    procs = start_nodes({NODE: []}, ros_domain, params=("diagnostics_period:=100000",))
     p = GainPeer(ros_domain)
     try:
         yield p
     finally:
         p.close()
-        outputs = stop(procs)
+        outputs = stop_nodes(procs)
         assert procs[NODE].returncode == 0, outputs[NODE]
         assert "Traceback" not in outputs[NODE], outputs[NODE]
 
