@@ -19,7 +19,7 @@ flock 9
 if [ "$(cat "$venv/.mm-installed" 2>/dev/null)" != "$want" ]; then
   echo "mm.sh: installing pinned dependencies and the workspace into $venv" >&2
   "$venv/bin/pip" install --quiet --disable-pip-version-check -c "$root/constraints.txt" \
-    "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces pytest mcap-ros2-support py-spy \
+    "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces pytest websockets mcap-ros2-support py-spy \
     -e "$root/src/mm_description[pip]" -e "$root/src/mm_control[pip]" \
     -e "$root/src/mm_sim[pip]" -e "$root/src/mm_bringup[pip]"
   echo "$want" > "$venv/.mm-installed"

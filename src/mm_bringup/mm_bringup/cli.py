@@ -45,6 +45,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         control_rate_hz=args.control_rate, out=args.out, overrides=tuple(args.param or ()),
         robot=tuple(args.robot or ()), model=tuple(args.model or ()),
         domain_id=args.domain_id, progress=not args.no_progress, compose=args.compose,
+        foxglove_port=args.foxglove,
     )
     return main_run(options)
 
@@ -78,6 +79,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from mm_bringup.bench import main_bench
 
     return main_bench(args)
+
+
+def _port(text: str) -> int:
+    """A TCP port number from the command line (its range is checked by mm_bringup.run.prepare)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port; allowed: an integer in 1..65535") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--compose", action="store_true",
                      help="every node in one process on one executor (the `container` executable) instead of "
                           "a process per node: same nodes, topics and bag, less DDS cost per tick")
+    run.add_argument("--foxglove", type=_port, nargs="?", const=8765, default=None, metavar="PORT",
+                     help="serve the run's topics and URDF live to Foxglove on ws://127.0.0.1:PORT "
+                          "(default port 8765; docs/foxglove.md); the view never slows the run")
     run.set_defaults(func=_cmd_run)
 
     an = sub.add_parser("analyze", help="metrics.json, report.md and the paper's figures from a bag")

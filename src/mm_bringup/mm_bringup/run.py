@@ -15,6 +15,8 @@
    twice ``lockstep_timeout_s`` (realtime: ``watchdog_timeout_s``) + :data:`DEATH_GRACE_S` of wall time,
    so that the bag shows the bridge's watchdog zeroing the missing torques; then it stops. A dead
    bridge or recorder stops the run at once. Each wait is bounded: no dead node makes a run hang.
+   The Foxglove view (``--foxglove``, :mod:`mm_bringup.nodes.foxglove_view`) is an observer outside the
+   contract, its own process in both modes: its death is reported as a warning and the run goes on.
 5. Analyse the bag: ``metrics.json``, ``report.md``, ``figures/``; check that every per-tick topic
    holds one message per tick.
 """
@@ -49,6 +51,8 @@ from mm_sim.config import HardwareConfig, load_hardware_file, load_preset
 DEATH_GRACE_S = 2.0
 #: Executable (and process label) of the single-process composition mode (`--compose`).
 CONTAINER = "container"
+#: Executable (and node name) of the live Foxglove view (`--foxglove`); not essential to the run.
+FOXGLOVE_VIEW = "foxglove_view"
 
 
 class RunError(MmError, RuntimeError):
@@ -77,6 +81,7 @@ class RunOptions:
     progress: bool = True
     analyse: bool = True
     compose: bool = False
+    foxglove_port: int | None = None  # serve the run on ws://127.0.0.1:PORT (None: no live view)
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
@@ -125,6 +130,8 @@ def prepare(options: RunOptions) -> PreparedRun:
     from mm_control.gains import load_gains, node_parameters  # noqa: PLC0415 - keeps `mm --help` light
     from mm_control.trajectory import load_trajectory
 
+    if options.foxglove_port is not None and not 1 <= options.foxglove_port <= 65535:
+        raise ConfigError("--foxglove", options.foxglove_port, "a TCP port in 1..65535")
     if options.plant not in ("pybullet", "model"):
         raise ConfigError("--plant", options.plant, "pybullet or model")
     gains = load_gains(options.gains)
@@ -197,6 +204,8 @@ def write_params_file(run: PreparedRun, path: Path) -> None:
             values["output"] = str((run.out / "bag").resolve())
             values.setdefault("diagnostics_period", 0.25)
         doc[node] = {"ros__parameters": values}
+    if run.options.foxglove_port is not None:
+        doc[FOXGLOVE_VIEW] = {"ros__parameters": {"port": int(run.options.foxglove_port)}}
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
 
 
@@ -209,6 +218,7 @@ class RunResult:
     failures: list[str]
     metrics: dict[str, Any] | None = None
     wall_s: float = 0.0
+    warnings: list[str] = field(default_factory=list)  # what went wrong without failing the run
 
 
 class _Progress:
@@ -255,6 +265,7 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
     env = ros_environment(domain_id=domain)
     names = node_names(run.options.controller)
     failures: list[str] = []
+    warnings: list[str] = []
     t_start = time.monotonic()
     group = ProcessGroup(env=env, log_dir=run.out / "logs")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
@@ -263,6 +274,8 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
     exit_codes: dict[str, int] = {}
     try:
         ros_args = ("--params-file", str(params_path))
+        if run.options.foxglove_port is not None:  # first, so that it sees the run from its first tick
+            group.start(NodeSpec(name=FOXGLOVE_VIEW, executable=FOXGLOVE_VIEW, ros_args=ros_args, essential=False))
         if run.options.compose:
             # One process hosts every node; it ends when its bridge is done and its recorder holds every tick.
             bridge = group.start(NodeSpec(name=CONTAINER, executable=CONTAINER, args=("--nodes", ",".join(names)),
@@ -275,8 +288,13 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
         died: list[RunningNode] = []
 
         def collect() -> None:
-            # The bridge ending with status 0 is the end of the run, not a death.
-            died.extend(n for n in group.poll() if not (n is bridge and n.returncode == 0))
+            # The bridge ending with status 0 is the end of the run, not a death; an observer's death is a warning.
+            for n in group.poll():
+                if not n.spec.essential:
+                    warnings.append(f"node {n.spec.name} died with exit code {n.returncode}; the run went on; "
+                                    f"last lines of {n.log_path}:\n{n.tail()}")
+                elif not (n is bridge and n.returncode == 0):
+                    died.append(n)
 
         def graph_ready() -> bool:
             collect()
@@ -322,9 +340,11 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
         exit_codes = group.stop()
         supervisor.close()
     for name, code in exit_codes.items():
-        if code != 0 and not any(f.startswith(f"node {name} ") for f in failures):
-            failures.append(f"node {name} exited with code {code}; last lines:\n{group.nodes[name].tail()}")
-    result = RunResult(out=run.out, exit_codes=exit_codes, failures=failures, wall_s=time.monotonic() - t_start)
+        if code != 0 and not any(f.startswith(f"node {name} ") for f in failures + warnings):
+            line = f"node {name} exited with code {code}; last lines:\n{group.nodes[name].tail()}"
+            (failures if group.nodes[name].spec.essential else warnings).append(line)
+    result = RunResult(out=run.out, exit_codes=exit_codes, failures=failures, wall_s=time.monotonic() - t_start,
+                       warnings=warnings)
     bag_dir = run.out / "bag"
     try:
         bag_info(bag_dir)
@@ -417,6 +437,8 @@ def summarize(result: RunResult) -> str:
         lines += [analysis.format_table(cols, title=f"RMSE {m['controller']}"), ""]
     lines.append(f"run directory: {result.out}  (report: {result.out / 'report.md'})")
     lines.append(f"wall time {result.wall_s:.1f} s")
+    for warning in result.warnings:
+        lines.append(f"WARNING: {warning}")
     for problem in result.failures:
         lines.append(f"FAILED: {problem}")
     return "\n".join(lines)

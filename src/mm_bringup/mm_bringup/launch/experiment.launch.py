@@ -27,6 +27,7 @@ ARGUMENTS = {
     "duration_s": ("0", "run length [s]; 0 = the trajectory's duration"),
     "record": ("true", "start the MCAP recorder"),
     "bag": ("mm_bag", "output directory of the recorder (a rosbag2 directory)"),
+    "foxglove": ("0", "serve the run live to Foxglove on ws://127.0.0.1:PORT; 0 = no live view"),
 }
 
 
@@ -48,6 +49,9 @@ def _nodes(context: LaunchContext) -> list[Node]:
     if arg["record"].lower() == "true":
         nodes.append(Node(package="mm_bringup", executable="recorder", name="recorder",
                           parameters=[common, {"output": arg["bag"]}], output="screen"))
+    if int(arg["foxglove"]) > 0:
+        nodes.append(Node(package="mm_bringup", executable="foxglove_view", name="foxglove_view",
+                          parameters=[common, {"port": int(arg["foxglove"])}], output="screen"))
     bridge = {"plant": arg["plant"], "hardware": arg["hardware"], "seed": int(arg["seed"])}
     if float(arg["duration_s"]) > 0:
         bridge["duration_s"] = float(arg["duration_s"])

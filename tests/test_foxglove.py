@@ -1,0 +1,192 @@
+"""The live Foxglove view (`foxglove_view`, `mm run --foxglove`) and the shipped Foxglove layout.
+
+A WebSocket client speaks the Foxglove protocol to the view (serverInfo, advertise, subscribe, binary
+messageData frames: opcode 1, uint32 subscription id, uint64 log time, payload) and decodes the payloads as
+ROS 2 CDR. Waits are bounded by generous failure limits, never timed.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+import struct
+import subprocess
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+import yaml
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from websockets.sync.client import ClientConnection, connect
+
+import node_processes
+from mm_bringup.bag import message_definition
+from mm_bringup.nodes import message_class
+from mm_bringup.nodes.foxglove_view import leads_with_stamp
+from mm_bringup.processes import find_executable
+from mm_description import topics
+
+#: The subprotocol foxglove-sdk 0.30's server speaks (it refuses a handshake without it).
+SUBPROTOCOL = "foxglove.sdk.v1"
+#: Failure bound [s] of every wait.
+TIMEOUT_S = 60.0
+LAYOUT = Path(__file__).resolve().parents[1] / "src/mm_bringup/mm_bringup/config/foxglove_layout.json"
+
+
+def free_port() -> int:
+    """A TCP port nobody listens on now (the kernel's pick for port 0)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextmanager
+def client(port: int) -> Iterator[ClientConnection]:
+    """A Foxglove WebSocket client of ws://127.0.0.1:`port`, retried until the server listens."""
+    deadline = time.monotonic() + TIMEOUT_S
+    while True:
+        try:
+            ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=TIMEOUT_S)
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
+    with ws:
+        yield ws
+
+
+def handshake(ws: ClientConnection) -> dict[str, dict]:
+    """Read serverInfo, then advertise messages until every contract topic is advertised: {topic: channel}."""
+    info = json.loads(ws.recv(timeout=TIMEOUT_S))
+    assert info["op"] == "serverInfo", info
+    channels: dict[str, dict] = {}
+    while len(channels) < len(topics.ALL):
+        message = ws.recv(timeout=TIMEOUT_S)
+        if isinstance(message, str) and json.loads(message)["op"] == "advertise":
+            channels.update({c["topic"]: c for c in json.loads(message)["channels"]})
+    return channels
+
+
+def subscribe(ws: ClientConnection, channels: dict[str, dict], names: list[str]) -> dict[int, str]:
+    """Subscribe to `names`; {subscription id: topic}."""
+    ids = {i + 1: name for i, name in enumerate(names)}
+    ws.send(json.dumps({"op": "subscribe",
+                        "subscriptions": [{"id": i, "channelId": channels[n]["id"]} for i, n in ids.items()]}))
+    return ids
+
+
+def receive(ws: ClientConnection, ids: dict[int, str], wanted: set[str]) -> dict[str, tuple[int, bytes]]:
+    """The first messageData frame of each topic in `wanted`: {topic: (log time [ns], payload)}."""
+    got: dict[str, tuple[int, bytes]] = {}
+    deadline = time.monotonic() + TIMEOUT_S
+    while not wanted <= got.keys():
+        try:
+            frame = ws.recv(timeout=max(deadline - time.monotonic(), 0.0))
+        except TimeoutError:
+            pytest.fail(f"nothing served on {sorted(wanted - got.keys())} within {TIMEOUT_S} s")
+        if isinstance(frame, bytes) and frame[0] == 1:  # messageData
+            subscription, log_time = struct.unpack_from("<IQ", frame, 1)
+            got.setdefault(ids[subscription], (log_time, frame[13:]))
+    return got
+
+
+def test_the_view_serves_the_contract_as_cdr_with_ros2msg_schemas_and_the_urdf_to_late_clients(ros_domain: int
+                                                                                                ) -> None:
+    port = free_port()
+    procs = node_processes.start({"foxglove_view": [f"port:={port}"]}, ros_domain, params=())
+    try:
+        with client(port) as ws:
+            assert ws.subprotocol == SUBPROTOCOL
+            channels = handshake(ws)
+            for topic in topics.ALL:
+                channel = channels[topic.name]
+                assert (channel["encoding"], channel["schemaEncoding"], channel["schemaName"]) == \
+                    ("cdr", "ros2msg", topic.type)
+                assert channel["schema"] == message_definition(topic.type)
+            ids = subscribe(ws, channels, [topics.JOINT_STATES.name, topics.ROBOT_DESCRIPTION.name])
+            # The bridge starts after the subscription: what it publishes first must reach the client.
+            procs.update(node_processes.start(
+                {"bridge": ["plant:=model", "wait_for_graph:=false", "duration_s:=0.1"]}, ros_domain, params=()))
+            got = receive(ws, ids, {topics.JOINT_STATES.name, topics.ROBOT_DESCRIPTION.name})
+        log_time, payload = got[topics.JOINT_STATES.name]
+        joints = deserialize_message(payload, JointState)
+        assert tuple(joints.name) == topics.WHEEL_JOINTS + topics.ARM_JOINTS
+        assert log_time == joints.header.stamp.sec * 1_000_000_000 + joints.header.stamp.nanosec  # sim time
+        assert "<robot" in deserialize_message(got[topics.ROBOT_DESCRIPTION.name][1], String).data
+        # A client that connects after the URDF was published still gets it, as a transient-local reader would.
+        with client(port) as late:
+            ids = subscribe(late, handshake(late), [topics.ROBOT_DESCRIPTION.name])
+            urdf = receive(late, ids, {topics.ROBOT_DESCRIPTION.name})[topics.ROBOT_DESCRIPTION.name][1]
+        assert "<robot" in deserialize_message(urdf, String).data
+    finally:
+        outputs = node_processes.stop(procs)
+    assert procs["foxglove_view"].returncode == 0, outputs["foxglove_view"]
+
+
+@pytest.mark.parametrize("port", ["0", "65536"])
+def test_mm_run_rejects_a_foxglove_port_outside_1_to_65535_before_starting_a_node(tmp_path: Path, port: str
+                                                                                   ) -> None:
+    out = tmp_path / "run"
+    result = subprocess.run([find_executable("mm"), "run", "--foxglove", port, "--out", str(out)],
+                            capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "--foxglove" in result.stderr and "1..65535" in result.stderr
+    assert not out.exists()
+
+
+def test_a_run_goes_on_and_passes_when_its_foxglove_view_dies(tmp_path: Path, ros_domain: int) -> None:
+    out = tmp_path / "run"
+    with socket.socket() as taken:  # the view cannot bind this port: it exits at once
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = subprocess.run(
+            [find_executable("mm"), "run", "--foxglove", str(port), "--duration", "0.1", "--plant", "model",
+             "--domain-id", str(ros_domain), "--no-progress", "--out", str(out)],
+            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "WARNING: node foxglove_view died with exit code 2" in result.stdout
+    assert "FAILED" not in result.stdout
+    params = yaml.safe_load((out / "params.yaml").read_text())
+    assert params["foxglove_view"]["ros__parameters"]["port"] == port
+    assert str(port) in (out / "logs" / "foxglove_view.log").read_text()
+    assert (out / "metrics.json").exists()
+
+
+def _field_type(type_name: str, path: str) -> str:
+    """The type of message path `path` (``a.b[0].c``) in ``pkg/msg/Type``, through the generated classes."""
+    for part in path.split("."):
+        name, index = re.fullmatch(r"([a-z_0-9]+)(\[\d+\])?", part).groups()  # type: ignore[union-attr]
+        fields = message_class(type_name).get_fields_and_field_types()
+        assert name in fields, f"{type_name} has no field {name!r} (path {path})"
+        type_name = fields[name]
+        if index:
+            element = re.fullmatch(r"sequence<(.+?)(?:, \d+)?>|(.+)\[\d+\]", type_name)
+            assert element, f"{path}: {part} indexes {type_name}, no array"
+            type_name = element.group(1) or element.group(2)
+    return type_name
+
+
+def test_every_panel_of_the_shipped_layout_reads_a_served_field() -> None:
+    """The layout reads only topics the view serves and the bag holds, with fields their types have."""
+    served = {t.name: t.type for t in topics.ALL}
+    config = json.loads(LAYOUT.read_text(encoding="utf-8"))["configById"]
+    plotted = [(panel, p) for panel, c in config.items() if panel.startswith("Plot!") for p in c["paths"]]
+    assert plotted
+    for panel, series in plotted:
+        topic, path = series["value"].split(".", 1)
+        assert topic in served, f"{panel} plots {topic}, not a contract topic"
+        assert _field_type(served[topic], path) in ("double", "float"), f"{panel}: {series['value']} is no number"
+        if series["timestampMethod"] == "headerStamp":
+            assert leads_with_stamp(message_definition(served[topic])), f"{panel}: {topic} has no header"
+    urdf = config["3D!robot"]["layers"]["urdf"]
+    assert urdf["sourceType"] == "topic" and served[urdf["topic"]] == topics.ROBOT_DESCRIPTION.type
+    assert served[urdf["jointStatesTopic"]] == "sensor_msgs/msg/JointState"
+    shown = set(re.findall(r'"([^"]+![^"]+)"', json.dumps(json.loads(LAYOUT.read_text())["layout"])))
+    assert shown == set(config), "every configured panel is in the layout tree, and only those"
