@@ -29,6 +29,7 @@ ARGUMENTS = {
     "bag": ("mm_bag", "output directory of the recorder (a rosbag2 directory)"),
     "without": ("", "one of our nodes to leave out for yours (platform_controller, arm_controller, "
                     "computed_torque_controller, trajectory_generator); empty: none (docs/extending.md)"),
+    "foxglove": ("0", "serve the run live to Foxglove on ws://127.0.0.1:PORT; 0 = no live view"),
 }
 
 
@@ -50,6 +51,9 @@ def _nodes(context: LaunchContext) -> list[Node]:
     if arg["record"].lower() == "true":
         nodes.append(Node(package="mm_bringup", executable="recorder", name="recorder",
                           parameters=[common, {"output": arg["bag"]}], output="screen"))
+    if int(arg["foxglove"]) > 0:
+        nodes.append(Node(package="mm_bringup", executable="foxglove_view", name="foxglove_view",
+                          parameters=[common, {"port": int(arg["foxglove"])}], output="screen"))
     bridge = {"plant": arg["plant"], "hardware": arg["hardware"], "seed": int(arg["seed"])}
     if float(arg["duration_s"]) > 0:
         bridge["duration_s"] = float(arg["duration_s"])
