@@ -85,16 +85,20 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run the paper's experiment end to end (all nodes, lockstep, recorded)")
-    run.add_argument("--controller", choices=["decentralized", "computed_torque"], default="decentralized",
+    from mm_bringup.graph import Controller  # noqa: PLC0415 - the allowed values' one source (also the launch's)
+    from mm_sim.config import PRESET_NAMES  # noqa: PLC0415
+    from mm_sim.plant import PlantKind  # noqa: PLC0415
+
+    run.add_argument("--controller", choices=[c.value for c in Controller], default="decentralized",
                      help="control strategy (default: decentralized, eq. 17/25/32)")
     run.add_argument("--trajectory", default="paper", help="trajectory name or YAML/CSV file (default: paper)")
     run.add_argument("--hardware", default="paper",
-                     help="hardware preset (paper | paper_no_coulomb | paper_fitted | ideal) or a hardware YAML file "
+                     help=f"hardware preset ({' | '.join(PRESET_NAMES)}) or a hardware YAML file "
                           "(default: paper)")
     run.add_argument("--gains", type=Path, default=None, metavar="FILE",
                      help="controller gains, a ROS 2 params file like mm_control/config/gains.yaml "
                           "(default: the paper's gains)")
-    run.add_argument("--plant", choices=["pybullet", "model"], default="pybullet",
+    run.add_argument("--plant", choices=[k.value for k in PlantKind], default="pybullet",
                      help="physics: PyBullet contacts or the exact constrained model (default: pybullet)")
     run.add_argument("--duration", type=float, default=None, help="run length [s] (default: the trajectory's)")
     run.add_argument("--seed", type=int, default=0, help="seed of the radio link's random generator (default: 0)")

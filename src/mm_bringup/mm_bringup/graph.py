@@ -142,7 +142,7 @@ def declared_parameters(node: str) -> frozenset[str]:
                                  "platform_reference_topic", "arm_reference_topic", "end_effector_topic",
                                  "diagnostics_period", "diagnostics_topic", *_model("model")),
         "bridge": (*PARAMETERS, *_model("robot")),
-        "recorder": ("output", "chunk_size", "compression", "diagnostics_period", "flush_period",
+        "recorder": ("output", "chunk_size", "compression", "diagnostics_period", "exit_at_run_end", "flush_period",
                      "max_bagfile_duration", "max_bagfile_size", "queue_depth",
                      *("topics." + t.name.strip("/").replace("/", ".") for t in T.ALL)),
     }

@@ -43,6 +43,7 @@ from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, lease_doma
 from mm_description.errors import ConfigError, MmError
 from mm_description.params import PAPER, RobotParams, apply_overrides, as_dict, from_dict, parse_override_items
 from mm_sim.config import HardwareConfig, load_hardware_file, load_preset
+from mm_sim.plant import PlantKind
 
 
 #: Wall time [s] a run goes on after a controller's death, beyond the bridge's own timeout (module docstring).
@@ -125,8 +126,8 @@ def prepare(options: RunOptions) -> PreparedRun:
     from mm_control.gains import load_gains, node_parameters  # noqa: PLC0415 - keeps `mm --help` light
     from mm_control.trajectory import load_trajectory
 
-    if options.plant not in ("pybullet", "model"):
-        raise ConfigError("--plant", options.plant, "pybullet or model")
+    if options.plant not in (plants := [k.value for k in PlantKind]):
+        raise ConfigError("--plant", options.plant, " | ".join(plants))
     gains = load_gains(options.gains)
     hardware_is_file = Path(options.hardware).suffix in (".yaml", ".yml")
     hardware = load_hardware_file(options.hardware) if hardware_is_file else load_preset(options.hardware)

@@ -1,59 +1,99 @@
-"""The paper's experiment for a full ROS 2 Jazzy install (the same graph `mm run` starts).
+"""The paper's experiment for a full ROS 2 Jazzy install: the graph `mm run` starts, with its parameters.
 
     ros2 launch mm_bringup experiment.launch.py controller:=computed_torque hardware:=ideal
 
-Arguments: controller (decentralized | computed_torque), trajectory (a name or a file),
-hardware (paper | ideal), plant (pybullet | model), seed, duration_s (0: the trajectory's),
-record (true | false), bag (output directory of the recorder). Gains come from mm_control's
-``config/gains.yaml``, the same file `mm run` uses. Without a ROS install, use `mm run`.
+Arguments: see ARGUMENTS (``ros2 launch mm_bringup experiment.launch.py --show-args``); they are
+validated by :func:`mm_bringup.launch_args.plan` before any node starts (an unknown value fails the
+launch with a message listing the allowed ones). Gains, initial state and duration are those of
+`mm run` (mm_control's ``config/gains.yaml``; the trajectory's length when ``duration_s`` is 0).
+
+End and failure (docs/graph.md, "ros2 launch"): the bridge exits 0 once it has stepped the run, the
+recorder once its bag holds every tick of it (``exit_at_run_end``), finalized; both exits (the bridge's
+alone when ``record`` is false) shut the launch down, exit status 0. Any node that exits otherwise fails the launch: the node and its exit code
+are logged, the launch shuts down and exits 1. With ``record`` on, the bridge's first tick waits for
+the recorder (``wait_for_recorder``), so a recorder that cannot record stops the launch before it.
+Without a ROS install, use `mm run`.
 """
 
 from __future__ import annotations
 
-import os
+import signal
 
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchContext, LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.events.process import ProcessExited
+from launch.logging import get_logger
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from mm_bringup.launch_args import (CONTROLLERS, DEFAULTS, HARDWARE_PRESETS, PLANTS, LaunchPlan, one_of, plan,
+                                    trajectory_names)
+
 ARGUMENTS = {
-    "controller": ("decentralized", "decentralized | computed_torque"),
-    "trajectory": ("paper", "trajectory name (paper, line, circle, lemniscate) or YAML/CSV file"),
-    "hardware": ("paper", "hardware preset of the bridge: paper | ideal"),
-    "plant": ("pybullet", "pybullet | model (the exact constrained model)"),
-    "seed": ("0", "seed of the radio link's random generator"),
-    "duration_s": ("0", "run length [s]; 0 = the trajectory's duration"),
-    "record": ("true", "start the MCAP recorder"),
-    "bag": ("mm_bag", "output directory of the recorder (a rosbag2 directory)"),
+    "controller": (DEFAULTS["controller"], f"control strategy: {one_of(CONTROLLERS)}"),
+    "trajectory": (DEFAULTS["trajectory"], f"trajectory name ({one_of(trajectory_names())}) or a YAML/CSV file"),
+    "hardware": (DEFAULTS["hardware"], f"hardware preset of the bridge ({one_of(HARDWARE_PRESETS)}) "
+                                       "or a hardware YAML file"),
+    "plant": (DEFAULTS["plant"], f"physics: {one_of(PLANTS)} (pybullet: contacts; model: the exact "
+                                 "constrained model)"),
+    "seed": (DEFAULTS["seed"], "seed of the radio link's random generator, an integer in [0, 2147483647]"),
+    "duration_s": (DEFAULTS["duration_s"], "run length [s] of sim time, at most the trajectory's; "
+                                           "0 = the trajectory's duration"),
+    "record": (DEFAULTS["record"], "start the MCAP recorder: true | false"),
+    "bag": (DEFAULTS["bag"], "output directory of the recorder (a rosbag2 directory; must not exist "
+                             "or be empty)"),
 }
 
 
-def _nodes(context: LaunchContext) -> list[Node]:
-    arg = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
-    gains = os.path.join(get_package_share_directory("mm_control"), "config", "gains.yaml")
-    common = {"use_sim_time": True}
-    nodes = [
-        Node(package="mm_control", executable="trajectory_generator", name="trajectory_generator",
-             parameters=[common, {"trajectory": arg["trajectory"]}], output="screen"),
-    ]
-    if arg["controller"] == "computed_torque":
-        nodes.append(Node(package="mm_control", executable="computed_torque_controller",
-                          name="computed_torque_controller", parameters=[gains, common], output="screen"))
-    else:
-        for name in ("platform_controller", "arm_controller"):
-            nodes.append(Node(package="mm_control", executable=name, name=name, parameters=[gains, common],
-                              output="screen"))
-    if arg["record"].lower() == "true":
-        nodes.append(Node(package="mm_bringup", executable="recorder", name="recorder",
-                          parameters=[common, {"output": arg["bag"]}], output="screen"))
-    bridge = {"plant": arg["plant"], "hardware": arg["hardware"], "seed": int(arg["seed"])}
-    if float(arg["duration_s"]) > 0:
-        bridge["duration_s"] = float(arg["duration_s"])
-    nodes.append(Node(package="mm_sim", executable="bridge", name="bridge", parameters=[common, bridge],
-                      output="screen"))
-    return nodes
+class NodeFailed(RuntimeError):
+    """A node of the launch exited when it should not have, or with a non-zero status."""
+
+
+def _exit_text(name: str, code: int) -> str:
+    how = f" (killed by {signal.Signals(-code).name})" if code < 0 and -code in signal.valid_signals() else ""
+    return f"node {name} exited with code {code}{how}"
+
+
+def _on_exit(run: LaunchPlan, name: str, ended: set[str]):  # noqa: ANN202 - launch's handler signature
+    """OnProcessExit handler of node `name`: the end of the run, or a failure of the launch. `ended`: the
+    nodes whose exit 0 ends the run (the bridge, and the recorder when recording) that have exited so far."""
+    def handle(event: ProcessExited, context: LaunchContext):  # noqa: ANN202
+        code = int(event.returncode)
+        if context.is_shutdown:  # stopping (the run ended, a node died, or ctrl-c): only a bad exit counts
+            if code == 0:
+                return None
+            raise NodeFailed(f"{_exit_text(name, code)} while the launch was stopping")
+        if code == 0 and name in ("bridge", "recorder"):
+            # The bridge exits once it has stepped duration_s; the recorder once its bag holds every tick.
+            ended.add(name)
+            if ended < ({"bridge", "recorder"} if run.record else {"bridge"}):
+                return None
+            get_logger("experiment").info("run complete" + (f": bag {run.bag} finalized" if run.record else ""))
+            return [EmitEvent(event=Shutdown(reason="run complete"))]
+        reason = f"{_exit_text(name, code)} before the end of the run"
+        get_logger("experiment").error(reason)
+
+        def fail(_context: LaunchContext) -> None:
+            # Shutdown alone leaves `ros2 launch` with status 0; an exception in the launch makes it 1.
+            raise NodeFailed(reason)
+
+        return [EmitEvent(event=Shutdown(reason=reason)), OpaqueFunction(function=fail)]
+
+    return handle
+
+
+def _nodes(context: LaunchContext) -> list:
+    run = plan({name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS})
+    actions: list = []
+    ended: set[str] = set()
+    for spec in run.nodes:
+        node = Node(package=spec.package, executable=spec.executable, name=spec.name,
+                    parameters=[spec.parameters], output="screen")
+        on_exit = OnProcessExit(target_action=node, on_exit=_on_exit(run, spec.name, ended))
+        actions += [RegisterEventHandler(on_exit), node]
+    return actions
 
 
 def generate_launch_description() -> LaunchDescription:

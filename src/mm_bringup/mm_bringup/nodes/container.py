@@ -11,7 +11,9 @@ switch (figures: ``mm bench``).
         --ros-args --params-file params.yaml
 
 End of the run. A container that hosts the bridge ends when the bridge has stepped its
-``duration_s`` (as the bridge's own process does): if it also hosts the recorder, it first spins
+``duration_s`` (as the bridge's own process does); one that hosts the recorder with ``exit_at_run_end``
+but not the bridge, when its recorder holds every tick of the bridge's last report (a launch's end of
+the run). If it hosts both the bridge and the recorder, it first spins
 until the recorder holds every per-tick message of every published tick (at most
 :data:`DRAIN_TIMEOUT_S` of wall time), then finalizes the bag and exits 0. SIGINT and SIGTERM stop
 it at any time: the executor stops between two callbacks, a hosted recorder takes what DDS has
@@ -107,6 +109,8 @@ class Container:
         recorder take every message of the run and whatever DDS has delivered to it."""
         bridge, recorder = self.nodes.get("bridge"), self.nodes.get("recorder")
         done = self.signals.stop if bridge is None else bridge.finished  # type: ignore[attr-defined]
+        if bridge is None and recorder is not None and recorder.config.exit_at_run_end:  # type: ignore[attr-defined]
+            done = recorder.finished  # type: ignore[attr-defined]
         finished = self.spin_until(done)
         if recorder is None:
             return

@@ -47,6 +47,11 @@ Parameters (read at start, read-only):
 - ``queue_depth`` (int, [messages], 1 .. 100000, default 1000): history depth of each
   subscription, so that bursts are not dropped while a callback runs.
 - ``compression`` (string: zstd, lz4, none; default zstd): chunk compression.
+- ``exit_at_run_end`` (bool, default false): end by itself at the end of the run, for a launch: once
+  the bridge's last ``/diagnostics`` report (``finished``) has arrived and the bag holds its ``ticks``
+  messages of every per-tick topic recorded (:data:`mm_bringup.graph.PER_TICK_TOPICS` and the desired
+  velocity, those with at least one message), or :data:`RUN_END_DRAIN_S` of wall time after that
+  report, the bag is finalized and the process exits 0.
 - ``use_sim_time`` defaults to true for this node.
 """
 
@@ -66,9 +71,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from mm_bringup.bag import BagError, BagWriter, QosProfile
+from mm_bringup.graph import PER_TICK_TOPICS
 from mm_bringup.nodes import message_class
 from mm_description import topics
 from mm_description.errors import ConfigError
@@ -76,6 +83,10 @@ from mm_description.topics import Durability, Topic
 
 NODE_NAME = "recorder"
 COMPRESSIONS = ("zstd", "lz4", "none")
+#: With exit_at_run_end: wall seconds after the bridge's last report within which every tick must arrive.
+RUN_END_DRAIN_S = 10.0
+#: The node whose last /diagnostics report (key ``finished``) ends the run, and that report's tick count key.
+BRIDGE, FINISHED, TICKS = "bridge", "finished", "ticks"
 
 
 def topic_parameter(topic: Topic) -> str:
@@ -133,6 +144,7 @@ class RecorderConfig:
     diagnostics_period: float = 1.0
     queue_depth: int = 1000
     compression: str = "zstd"
+    exit_at_run_end: bool = False
 
     def __post_init__(self) -> None:
         if not self.output:
@@ -170,6 +182,12 @@ class Recorder(Node):
         self._failure = ""  # why recording stopped, once a write failed
         self.config = self._read_parameters()
         self._clock_ns = 0
+        #: Completed at the end of the run (exit_at_run_end): the bag holds every tick the bridge reported.
+        self.finished: Future = Future()
+        self._run_end_ticks: int | None = None
+        self._run_end_timer: Any = None
+        per_tick = {*PER_TICK_TOPICS, topics.PLATFORM_DESIRED_VELOCITY.name}
+        self._per_tick_names = tuple(n for t, n in self.config.topic_names if n and t.name in per_tick)
         self._writer = BagWriter(
             self.config.output,
             chunk_size=self.config.chunk_size,
@@ -195,6 +213,8 @@ class Recorder(Node):
             )
             if topic is topics.CLOCK:
                 callback = self._make_clock_callback(name, topic.type)
+            elif topic is topics.DIAGNOSTICS and self.config.exit_at_run_end:
+                callback = self._make_diagnostics_callback(name, topic.type)
             else:
                 callback = self._make_callback(name, topic.type)
             self._raw_subscriptions.append(
@@ -252,10 +272,16 @@ class Recorder(Node):
             "MCAP chunk compression: zstd | lz4 | none.",
             additional_constraints="one of: zstd, lz4, none",
         )
+        exit_at_run_end = declare(
+            "exit_at_run_end",
+            RecorderConfig.exit_at_run_end,
+            "End the process once the bag holds every tick of the bridge's last /diagnostics report (for a launch).",
+        )
         return RecorderConfig(
             output=str(output) or default_output(),
             topic_names=tuple(topic_names),
             compression=str(compression),
+            exit_at_run_end=bool(exit_at_run_end),
             **numbers,
         )
 
@@ -275,6 +301,41 @@ class Recorder(Node):
 
         return on_clock
 
+    def _make_diagnostics_callback(self, name: str, type_name: str) -> Callable[[bytes], None]:
+        def on_diagnostics(raw: bytes) -> None:
+            self._write(name, type_name, raw)
+            if self._run_end_ticks is None:
+                for status in deserialize_message(raw, DiagnosticArray).status:
+                    values = {kv.key: kv.value for kv in status.values}
+                    if status.name == BRIDGE and values.get(FINISHED) == "1" and values.get(TICKS, "").isdigit():
+                        self._on_run_end(int(values[TICKS]))
+
+        return on_diagnostics
+
+    def _on_run_end(self, ticks: int) -> None:
+        """The bridge has stepped its last tick (`ticks` published): end once the bag holds them all."""
+        self._run_end_ticks = ticks
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._run_end_timer = self.create_timer(RUN_END_DRAIN_S, lambda: self._end_run(timed_out=True), clock=wall)
+        self._check_run_end()
+
+    def _check_run_end(self) -> None:
+        counts = self.counts
+        if all(counts.get(n, 0) >= self._run_end_ticks for n in self._per_tick_names if counts.get(n, 0) > 0):
+            self._end_run(timed_out=False)
+
+    def _end_run(self, *, timed_out: bool) -> None:
+        if self.finished.done():
+            return
+        if self._run_end_timer is not None:
+            self._run_end_timer.cancel()
+        if timed_out:
+            counts = self.counts
+            short = {n: counts.get(n, 0) for n in self._per_tick_names if 0 < counts.get(n, 0) < self._run_end_ticks}
+            self.get_logger().warning(f"the run ended; the bag misses ticks of {short} "
+                                      f"(expected {self._run_end_ticks} each, waited {RUN_END_DRAIN_S} s)")
+        self.finished.set_result(True)
+
     def _write(self, name: str, type_name: str, raw: bytes) -> None:
         """Append one message to the bag, unless recording has failed (then it is dropped: see _fail)."""
         if self._writer is None or self._writer.closed or self._failure:
@@ -283,6 +344,8 @@ class Recorder(Node):
             self._writer.write(name, type_name, raw, self._clock_ns)
         except (BagError, OSError) as exc:
             self._fail(exc)
+        if self._run_end_ticks is not None:
+            self._check_run_end()
 
     def _fail(self, exc: Exception) -> None:
         """Stop recording after a write error (disk full, a file that cannot be created): said once on the log,

@@ -300,12 +300,12 @@ class Bridge(Node):
             self._advance(complete[WHEEL], complete[ARM])
 
     def _publish_diagnostics(self, stamp: Any, *, final: bool = False) -> None:
-        """The counters; the last report (`final`) adds the wall-clock loop statistics ``loop.*``
-        (:class:`mm_sim.loop_stats.LoopStats`: achieved rate, jitter p50/p99, missed deadlines)."""
+        """The counters; the last report (`final`) adds ``finished`` = 1 and the wall-clock loop statistics
+        ``loop.*`` (:class:`mm_sim.loop_stats.LoopStats`: achieved rate, jitter p50/p99, missed deadlines)."""
         counters: dict[str, int | float] = dict(self.counters)
         counters.update(self.sim.counters())
-        if final:
-            counters.update(self.loop_stats.summary(missed=self.counters["missed_ticks"]))
+        if final:  # `finished` marks the last report (a launch's recorder ends on it, with `ticks`)
+            counters.update(self.loop_stats.summary(missed=self.counters["missed_ticks"]), finished=1)
         bad = counters["rejected"] + counters["lockstep_timeouts"] + counters["watchdog_trips"]
         self.pub_diag.publish(conv.diagnostics(stamp, self.get_name(), counters, level_ok=bad == 0,
                                                message="ok" if bad == 0 else "commands rejected or missing"))

@@ -1,0 +1,155 @@
+"""The arguments of ``experiment.launch.py``, validated, and the nodes they start (no ROS, no `launch`).
+
+The allowed values come from the sources `mm run` uses: :class:`mm_bringup.graph.Controller`,
+:data:`mm_sim.config.PRESET_NAMES`, :class:`mm_sim.plant.PlantKind` and the shipped trajectories
+(:func:`mm_control.trajectory.available_trajectories`); every node's parameters come from
+:func:`mm_bringup.run.prepare`, so a launch starts the graph of `mm run` with the same parameters
+(gains, initial state, duration, robot and model). Differences: the recorder writes ``bag`` and
+ends by itself at the end of the run (``exit_at_run_end``), and there is no run directory.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mm_bringup.graph import EXECUTABLES, Controller, node_names
+from mm_description.errors import ConfigError
+from mm_sim.config import PRESET_NAMES
+from mm_sim.plant import PlantKind
+
+#: The allowed values of the closed-set arguments.
+CONTROLLERS: tuple[str, ...] = tuple(c.value for c in Controller)
+PLANTS: tuple[str, ...] = tuple(k.value for k in PlantKind)
+HARDWARE_PRESETS: tuple[str, ...] = PRESET_NAMES
+BOOLEANS = {"true": True, "false": False, "1": True, "0": False}
+#: The radio seed's range, the bridge's own (`mm_sim.bridge_config.PARAMETERS["seed"]`).
+SEED_RANGE = (0, 2**31 - 1)
+
+#: The default of every argument of the launch file.
+DEFAULTS: dict[str, str] = {
+    "controller": Controller.DECENTRALIZED.value,
+    "trajectory": "paper",
+    "hardware": "paper",
+    "plant": PlantKind.PYBULLET.value,
+    "seed": "0",
+    "duration_s": "0",
+    "record": "true",
+    "bag": "mm_bag",
+}
+
+#: The package of each executable of the graph (``ros2 run <package> <executable>``).
+PACKAGES: dict[str, str] = {
+    "bridge": "mm_sim",
+    "trajectory_generator": "mm_control",
+    "platform_controller": "mm_control",
+    "arm_controller": "mm_control",
+    "computed_torque_controller": "mm_control",
+    "recorder": "mm_bringup",
+}
+
+
+def trajectory_names() -> list[str]:
+    """The shipped trajectory names (a YAML or CSV file is also accepted)."""
+    from mm_control.trajectory import available_trajectories  # noqa: PLC0415 - numpy, only when asked
+
+    return available_trajectories()
+
+
+def one_of(values: tuple[str, ...] | list[str]) -> str:
+    """``a | b | c``: how the help texts and the errors list allowed values."""
+    return " | ".join(values)
+
+
+@dataclass(frozen=True)
+class LaunchNode:
+    """One process of the launch: `ros2 run package executable` as node `name` with `parameters`."""
+
+    name: str
+    package: str
+    executable: str
+    parameters: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class LaunchPlan:
+    """The validated arguments and the nodes to start, in start order (the bridge last)."""
+
+    nodes: tuple[LaunchNode, ...]
+    record: bool
+    bag: str
+    duration_s: float  # [s] of sim time the bridge steps
+
+
+def parse_bool(name: str, text: str) -> bool:
+    """`text` as a launch boolean (true | false, also 1 | 0, any case); ConfigError naming `name` otherwise."""
+    try:
+        return BOOLEANS[str(text).strip().lower()]
+    except KeyError:
+        raise ConfigError(name, text, "true | false") from None
+
+
+def _seed(text: str) -> int:
+    low, high = SEED_RANGE
+    try:
+        seed = int(str(text).strip())
+    except ValueError:
+        seed = None
+    if seed is None or not low <= seed <= high:
+        raise ConfigError("seed", text, f"an integer in [{low}, {high}]")
+    return seed
+
+
+def _duration(text: str) -> float | None:
+    try:
+        duration = float(str(text).strip())
+    except ValueError:
+        duration = math.nan
+    if not (math.isfinite(duration) and duration >= 0.0):
+        raise ConfigError("duration_s", text, "a number of seconds >= 0 (0: the trajectory's duration)")
+    return duration or None
+
+
+def plan(values: Mapping[str, str]) -> LaunchPlan:
+    """Validate the launch arguments `values` (strings, as `launch` gives them; a missing one takes its
+    DEFAULTS value, a name not in DEFAULTS is ignored: it belongs to the launch file) and compute each
+    node's parameters. Raises ConfigError naming the argument, its value and the allowed values."""
+    from mm_bringup.run import RunOptions, prepare  # noqa: PLC0415 - loads numpy, gains, trajectories
+
+    arg = {name: str(values.get(name, default)) for name, default in DEFAULTS.items()}
+    if arg["controller"] not in CONTROLLERS:
+        raise ConfigError("controller", arg["controller"], one_of(CONTROLLERS))
+    if arg["plant"] not in PLANTS:
+        raise ConfigError("plant", arg["plant"], one_of(PLANTS))
+    hardware_is_file = Path(arg["hardware"]).suffix in (".yaml", ".yml")
+    if not hardware_is_file and arg["hardware"] not in HARDWARE_PRESETS:
+        raise ConfigError("hardware", arg["hardware"], f"{one_of(HARDWARE_PRESETS)} or a hardware YAML file")
+    record = parse_bool("record", arg["record"])
+    if record and not arg["bag"].strip():
+        raise ConfigError("bag", arg["bag"], "a directory path for the recorder's bag")
+    controller = Controller(arg["controller"])
+    options = RunOptions(controller=controller, trajectory=arg["trajectory"], hardware=arg["hardware"],
+                         plant=arg["plant"], seed=_seed(arg["seed"]), duration_s=_duration(arg["duration_s"]),
+                         progress=False, analyse=False)
+    try:
+        prepared = prepare(options)  # loads the trajectory (names listed when unknown), the preset, the gains
+    except ConfigError as exc:
+        if exc.field == "--duration":  # the launch calls it duration_s
+            raise ConfigError("duration_s", arg["duration_s"], f"0 (the trajectory's duration) or {exc.allowed}") from exc
+        raise
+    nodes = []
+    for name in node_names(controller):
+        if name == "recorder" and not record:
+            continue
+        parameters: dict[str, Any] = {"use_sim_time": True, **prepared.node_parameters.get(name, {})}
+        if name == "recorder":
+            parameters.update(output=arg["bag"], diagnostics_period=0.25, exit_at_run_end=True)
+        if name == "bridge":
+            # Without a recorder the bridge must not wait for one; with it, the first tick waits until
+            # the recorder reports every subscription matched (a recorder that cannot record never does).
+            parameters["wait_for_recorder"] = record
+        nodes.append(LaunchNode(name, PACKAGES[name], EXECUTABLES[name], parameters))
+    return LaunchPlan(nodes=tuple(nodes), record=record, bag=arg["bag"], duration_s=prepared.duration_s)

@@ -1,0 +1,181 @@
+"""``experiment.launch.py`` run with launch's Python API (what ``ros2 launch`` does), on its own domain.
+
+Skipped where `launch_ros` is not importable (it is not on PyPI; docs/graph.md, "ros2 launch", says
+how these were run here). Each launch runs in a subprocess (LaunchService wants the main thread and
+installs its own signal handlers) and is checked by its exit status, its log and its bag:
+the end of the run ends the launch with the bag finalized; a killed node, a recorder that cannot
+record or a bad argument fail it naming the cause; a killed launch leaves no node running.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("launch_ros")
+
+from launch.launch_description_sources import get_launch_description_from_python_launch_file  # noqa: E402
+
+from mm_bringup.bag import bag_info  # noqa: E402
+from mm_bringup.graph import Controller, node_names  # noqa: E402
+from mm_bringup.launch_args import CONTROLLERS, PLANTS, trajectory_names  # noqa: E402
+from mm_bringup.run import check_counts  # noqa: E402
+from mm_sim.config import PRESET_NAMES  # noqa: E402
+
+LAUNCH_FILE = Path(__file__).resolve().parents[1] / "src/mm_bringup/mm_bringup/launch/experiment.launch.py"
+#: launch's Python API as `ros2 launch FILE name:=value ...` uses it; exits with the launch's status.
+RUNNER = """
+import sys
+from launch import LaunchService
+from launch.actions import IncludeLaunchDescription
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+path, *pairs = sys.argv[1:]
+service = LaunchService(argv=pairs)
+service.include_launch_description(IncludeLaunchDescription(
+    PythonLaunchDescriptionSource(path), launch_arguments=[tuple(p.split(':=', 1)) for p in pairs]))
+sys.exit(service.run())
+"""
+#: Failure bounds [s] (never timing assertions): a short launch from start to end; the nodes' stop.
+LAUNCH_TIMEOUT_S = 240.0
+GONE_TIMEOUT_S = 20.0
+DECENTRALIZED = set(node_names(Controller.DECENTRALIZED))
+
+
+def start_launch(domain: int, out: Path, *args: str) -> subprocess.Popen[str]:
+    """The launch file with `args` (``name:=value``) on ROS domain `domain`, its log in ``out/launch.log``."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    out.mkdir(parents=True, exist_ok=True)
+    log = (out / "launch.log").open("w")
+    try:
+        return subprocess.Popen([sys.executable, "-c", RUNNER, str(LAUNCH_FILE), *args], env=env, stdout=log,
+                                stderr=subprocess.STDOUT, text=True)
+    finally:
+        log.close()
+
+
+def finish(proc: subprocess.Popen[str], out: Path, *, timeout_s: float = LAUNCH_TIMEOUT_S) -> tuple[int, str]:
+    """Wait for the launch (SIGINT then kill it past `timeout_s`): (exit status, its log)."""
+    try:
+        code = proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        pytest.fail(f"the launch did not end within {timeout_s} s:\n{(out / 'launch.log').read_text()}")
+    return code, (out / "launch.log").read_text()
+
+
+def domain_nodes(domain: int) -> dict[str, int]:
+    """{node name: pid} of the live node processes (``__node:=`` remapping) on ROS domain `domain`."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().decode(errors="ignore").split("\0")
+            env = (entry / "environ").read_bytes().decode(errors="ignore").split("\0")
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        names = [a.split(":=", 1)[1] for a in argv if a.startswith("__node:=")]
+        if names and f"ROS_DOMAIN_ID={domain}" in env and state != "Z":
+            found[names[0]] = int(entry.name)
+    return found
+
+
+def wait_until_ticking(bag: Path, proc: subprocess.Popen[str], *, size: int = 300_000) -> None:
+    """Until the bag's first file holds `size` bytes (the bridge is stepping); fails if the launch ends first."""
+    deadline = time.monotonic() + LAUNCH_TIMEOUT_S
+    while time.monotonic() < deadline and proc.poll() is None:
+        files = list(bag.glob("*_0.mcap"))
+        if files and files[0].stat().st_size > size:
+            return
+        time.sleep(0.05)
+    pytest.fail(f"the run was not recording (launch status {proc.poll()})")
+
+
+def test_the_help_of_every_argument_lists_its_allowed_values() -> None:
+    arguments = {a.name: a.description for a in get_launch_description_from_python_launch_file(
+        str(LAUNCH_FILE)).get_launch_arguments()}
+    for name, allowed in (("controller", CONTROLLERS), ("hardware", PRESET_NAMES), ("plant", PLANTS),
+                          ("trajectory", trajectory_names()), ("record", ("true", "false"))):
+        assert all(value in arguments[name] for value in allowed), (name, arguments[name])
+    assert "paper_no_coulomb" in arguments["hardware"]
+
+
+def test_the_launch_ends_with_the_run_and_its_bag_finalized(ros_domain: int, tmp_path: Path) -> None:
+    proc = start_launch(ros_domain, tmp_path, "duration_s:=0.5", "hardware:=ideal", "plant:=model",
+                        f"bag:={tmp_path / 'bag'}")
+    code, log = finish(proc, tmp_path)
+    assert code == 0, log
+    assert "run complete" in log
+    assert bag_info(tmp_path / "bag").counts["/clock"] == 250  # finalized (metadata.yaml), every tick
+    assert check_counts(tmp_path / "bag", Controller.DECENTRALIZED) == []
+    assert domain_nodes(ros_domain) == {}
+
+
+def test_without_the_recorder_the_bridge_ends_the_launch(ros_domain: int, tmp_path: Path) -> None:
+    proc = start_launch(ros_domain, tmp_path, "duration_s:=0.5", "hardware:=ideal", "plant:=model",
+                        "record:=false", "controller:=computed_torque")
+    code, log = finish(proc, tmp_path)
+    assert code == 0, log
+    assert "run complete" in log and "[recorder" not in log
+
+
+def test_a_killed_node_fails_the_launch_naming_it(ros_domain: int, tmp_path: Path) -> None:
+    proc = start_launch(ros_domain, tmp_path, "duration_s:=6", "hardware:=ideal", f"bag:={tmp_path / 'bag'}")
+    wait_until_ticking(tmp_path / "bag", proc)
+    os.kill(domain_nodes(ros_domain)["platform_controller"], signal.SIGKILL)
+    code, log = finish(proc, tmp_path)
+    assert code == 1, log
+    assert "node platform_controller exited with code -9 (killed by SIGKILL) before the end of the run" in log
+    assert bag_info(tmp_path / "bag").counts["/clock"] > 0  # the others stopped cleanly: the bag is finalized
+
+
+def test_a_recorder_that_cannot_record_fails_the_launch(ros_domain: int, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "keep.txt").write_text("not a bag")
+    code, log = finish(start_launch(ros_domain, tmp_path, "hardware:=ideal", f"bag:={bag}"), tmp_path)
+    assert code == 1, log
+    assert "node recorder exited with code 2 before the end of the run" in log
+    assert "exists and is not empty" in log
+    assert sorted(p.name for p in bag.iterdir()) == ["keep.txt"]
+
+
+@pytest.mark.parametrize(("argument", "allowed"), [
+    ("controller:=pid", "allowed: decentralized | computed_torque"),
+    ("hardware:=papr", "allowed: " + " | ".join(PRESET_NAMES)),
+    ("seed:=x", "allowed: an integer in [0, 2147483647]"),
+])
+def test_a_bad_argument_fails_the_launch_before_any_node_starts(argument: str, allowed: str, ros_domain: int,
+                                                                 tmp_path: Path) -> None:
+    code, log = finish(start_launch(ros_domain, tmp_path, argument, f"bag:={tmp_path / 'bag'}"), tmp_path)
+    assert code == 1, log
+    assert allowed in log
+    assert "process started" not in log and not (tmp_path / "bag").exists()
+
+
+def test_a_killed_launch_leaves_no_node_running_and_the_bag_finalized(ros_domain: int, tmp_path: Path) -> None:
+    proc = start_launch(ros_domain, tmp_path, "duration_s:=6", "hardware:=ideal", f"bag:={tmp_path / 'bag'}")
+    try:
+        wait_until_ticking(tmp_path / "bag", proc)
+        assert set(domain_nodes(ros_domain)) == DECENTRALIZED
+        proc.kill()  # SIGKILL: launch stops nothing; each node sees its parent gone
+        proc.wait()
+        deadline = time.monotonic() + GONE_TIMEOUT_S
+        while domain_nodes(ros_domain) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert domain_nodes(ros_domain) == {}
+        assert bag_info(tmp_path / "bag").counts["/clock"] > 0  # finalized: the recorder stopped as on SIGTERM
+    finally:
+        for pid in domain_nodes(ros_domain).values():
+            os.kill(pid, signal.SIGKILL)
