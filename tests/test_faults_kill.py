@@ -7,12 +7,17 @@ run goes on for twice the bridge's ``lockstep_timeout_s`` + DEATH_GRACE_S of wal
 the bridge's watchdog zeroing the missing torques on the first tick without a command; a dead
 bridge stops the run at once. The killed recorder (its bag recovered up to the last complete chunk)
 is tested in tests/test_graph.py.
+
+The supervisor's own death (SIGKILL of `mm run`, per node or composed) stops every node it started:
+each gets SIGTERM from the kernel (parent-death signal, mm_bringup.processes) and also sees its parent
+gone (mm_description.nodes.process), stops as on a SIGTERM, and the recorder finalizes its bag.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -20,14 +25,17 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from mm_bringup.graph import Controller
-from mm_bringup.processes import run_processes
+from mm_bringup.bag import bag_info
+from mm_bringup.graph import Controller, node_names, per_tick_topics
+from mm_bringup.processes import find_executable, run_processes
 from mm_bringup.run import RunOptions, main_run
 from mm_description import topics as T
 
 DT_NS = 2_000_000  # 500 Hz
 #: A generous bound on the wall time of a killed run (start-up, 1 s of sim at ~0.3x, grace, stop): no hang.
 NO_HANG_S = 150.0
+#: A failure bound [s] on the nodes' stop after their supervisor's death (never a timing assertion).
+ORPHAN_STOP_S = 20.0
 
 
 def kill_when_running(name: str, out: Path, *, bag_bytes: int = 300_000) -> threading.Thread:
@@ -137,3 +145,48 @@ def test_a_killed_bridge_ends_the_run_at_once_and_the_bag_is_still_analysed(
     assert json_exit_codes(text) == {}
     assert wall < NO_HANG_S
     assert (out / "metrics.json").exists()  # the recorder finalized the bag; it was analysed
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` runs (a zombie, dead but not yet reaped by its new parent, does not)."""
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("compose", [False, True], ids=["per_node", "composed"])
+def test_a_killed_supervisor_leaves_no_node_running_and_the_bag_finalized(compose: bool, ros_domain: int,
+                                                                          tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    cmd = [find_executable("mm"), "run", "--duration", "6", "--hardware", "ideal", "--out", str(out),
+           "--domain-id", str(ros_domain), "--no-progress", *(["--compose"] if compose else [])]
+    expected = {"container"} if compose else set(node_names(Controller.DECENTRALIZED))
+    with (tmp_path / "mm.log").open("w") as log:
+        mm = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    pids: dict[str, int] = {}
+    try:
+        deadline = time.monotonic() + NO_HANG_S
+        mcap = out / "bag" / "bag_0.mcap"
+        while time.monotonic() < deadline and mm.poll() is None:
+            if mcap.exists() and mcap.stat().st_size > 300_000:  # the bridge is stepping
+                pids = run_processes(out / "params.yaml")
+                break
+            time.sleep(0.05)
+        assert set(pids) == expected, (pids, (tmp_path / "mm.log").read_text())
+        mm.kill()  # SIGKILL: `mm run` stops nothing itself
+        mm.wait()
+        deadline = time.monotonic() + ORPHAN_STOP_S
+        while any(_alive(p) for p in pids.values()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert {n for n, p in pids.items() if _alive(p)} == set()
+        # Finalized, not only recoverable: the recorder got SIGTERM and closed the bag (metadata.yaml).
+        counts = bag_info(out / "bag").counts
+        assert all(counts.get(topic, 0) > 0 for topic in per_tick_topics(Controller.DECENTRALIZED)), counts
+    finally:
+        if mm.poll() is None:
+            mm.kill()
+        for pid in pids.values():
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+

@@ -3,17 +3,23 @@
 The node is started on its own ROS domain and signalled once it is up and idle (no traffic: the
 executor waits in C++, where only the signal poll runs Python). Exit status 0, no traceback, within
 a failure bound. Each executable's SIGINT is also what every other topic-level test ends with.
+A node whose parent dies without stopping it (a killed launch or shell) stops by itself.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from node_processes import STOP_TIMEOUT_S, stack_dump, start
+
+from mm_bringup.processes import find_executable
 
 READY_TIMEOUT_S = 60.0  # a failure bound for start-up, never a timing assertion
 #: executable, extra parameters, the log line that says it is up
@@ -64,3 +70,49 @@ def test_an_idle_node_process_exits_0_on_its_stop_signal(name: str, stop_signal:
     output = "".join(lines)
     assert code == 0, f"{name} exited {code} on {stop_signal.name}:\n{output}"
     assert "Traceback" not in output, output
+
+
+#: A parent that starts the node given as argv[1:] (output to $NODE_LOG), prints its pid and waits: no
+#: parent-death signal, as a launch or a shell starts a node.
+PARENT = """
+import os, subprocess, sys, time
+with open(os.environ["NODE_LOG"], "w") as log:
+    node = subprocess.Popen(sys.argv[1:], stdout=log, stderr=subprocess.STDOUT)
+print(node.pid, flush=True)
+time.sleep(600)
+"""
+
+
+def test_a_node_whose_parent_is_killed_stops_by_itself(ros_domain: int, tmp_path: Path) -> None:
+    log = tmp_path / "node.log"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain), NODE_LOG=str(log))
+    parent = subprocess.Popen([sys.executable, "-c", PARENT, find_executable("trajectory_generator"), "--ros-args"],
+                              env=env, stdout=subprocess.PIPE, text=True)
+    assert parent.stdout is not None
+    pid = int(parent.stdout.readline())
+    try:
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while "ready:" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert "ready:" in log.read_text(), log.read_text()
+        parent.kill()  # SIGKILL: the node is re-parented and nobody signals it
+        parent.wait()
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        while _alive(pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(pid), f"the node still runs {STOP_TIMEOUT_S} s after its parent's death:\n{stack_dump(pid)}"
+    finally:
+        if _alive(pid):
+            os.kill(pid, signal.SIGKILL)
+        if parent.poll() is None:
+            parent.kill()
+    output = log.read_text()
+    assert "exited: stopping" in output and "Traceback" not in output, output
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` runs (not a zombie waiting for its new parent to reap it)."""
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False

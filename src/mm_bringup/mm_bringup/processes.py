@@ -3,11 +3,18 @@
 Each node is its own OS process running the same executable `ros2 run` would start (the console
 script), with its stdout and stderr written to ``<log_dir>/<name>.log``. The group shares one
 environment: the run's own ``ROS_DOMAIN_ID`` and discovery kept on localhost.
-Pure Python (subprocess, signal); no ROS import.
+
+No node outlives its supervisor: on Linux each is started with a parent-death signal
+(``prctl(PR_SET_PDEATHSIG, SIGTERM)``), so when the process that started it dies, even by SIGKILL,
+the kernel sends it SIGTERM, a stop (the recorder finalizes its bag). The kernel sends it when the
+*thread* that forked the child ends (prctl(2)), so it is set only by a group started from the main
+thread; the nodes also watch their parent themselves (:func:`mm_description.nodes.process.parent_exited`).
+Pure Python (subprocess, signal, ctypes); no ROS import.
 """
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import os
 import random
@@ -16,8 +23,9 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -62,6 +70,34 @@ class RunningNode:
         except OSError:
             return ""
         return "\n".join(text.splitlines()[-lines:])
+
+
+#: prctl(2) option: the signal this process gets when the thread that created it ends.
+PR_SET_PDEATHSIG = 1
+#: The signal a node gets when its supervisor dies: a stop, which finalizes the recorder's bag.
+PARENT_DEATH_SIGNAL = signal.SIGTERM
+
+
+def parent_death_signal() -> Callable[[], None] | None:
+    """A ``preexec_fn`` that makes the child get PARENT_DEATH_SIGNAL when this process dies, or None where it
+    cannot work: not Linux, no libc ``prctl``, or not the main thread (the kernel sends the signal when the
+    forking *thread* ends; only the main thread ends with the process). In the child, between fork and exec,
+    it sets the signal, then sends it at once if the parent has already died (the child was re-parented)."""
+    if not sys.platform.startswith("linux") or threading.current_thread() is not threading.main_thread():
+        return None
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    parent = os.getpid()
+    option, signum = ctypes.c_int(PR_SET_PDEATHSIG), ctypes.c_ulong(int(PARENT_DEATH_SIGNAL))
+
+    def set_in_child() -> None:
+        prctl(option, signum)
+        if os.getppid() != parent:
+            os.kill(os.getpid(), PARENT_DEATH_SIGNAL)
+
+    return set_in_child
 
 
 #: Where :func:`lease_domain` keeps one lock file per ROS domain.
@@ -177,7 +213,8 @@ class ProcessGroup:
     nodes: dict[str, RunningNode] = field(default_factory=dict)
 
     def start(self, spec: NodeSpec) -> RunningNode:
-        """Start `spec`'s executable with ``--ros-args [-r __node:=<name>] <ros_args>``."""
+        """Start `spec`'s executable with ``--ros-args [-r __node:=<name>] <ros_args>``, in a session of its
+        own (a terminal's ctrl-c reaches the supervisor only), with the parent-death signal (module docstring)."""
         if spec.name in self.nodes:
             raise ProcessError(f"a node named {spec.name!r} is already running")
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -187,7 +224,8 @@ class ProcessGroup:
         log = log_path.open("wb")
         try:
             proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, start_new_session=True)
+                                    stdin=subprocess.DEVNULL, start_new_session=True,
+                                    preexec_fn=parent_death_signal())  # noqa: PLW1509 - prctl only, see its doc
         except OSError as exc:
             raise ProcessError(f"cannot start {spec.name} ({cmd[0]}): {exc}") from exc
         finally:

@@ -5,13 +5,16 @@ from __future__ import annotations
 import os
 import signal
 import stat
+import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
 
-from mm_bringup.processes import NodeSpec, ProcessError, ProcessGroup, ros_environment, run_processes
+from mm_bringup.processes import (NodeSpec, ProcessError, ProcessGroup, parent_death_signal, ros_environment,
+                                  run_processes)
 
 
 def _script(tmp_path: Path, name: str, body: str) -> str:
@@ -79,3 +82,35 @@ def test_run_processes_names_each_process_of_a_run_by_its_node(tmp_path: Path) -
         assert found == {"arm_controller": group.nodes["arm_controller"].process.pid,
                          "container": group.nodes["container"].process.pid}
     assert run_processes(params) == {}
+
+
+def test_a_node_gets_sigterm_when_its_supervisor_is_killed(tmp_path: Path) -> None:
+    child = _script(tmp_path, "child", "import signal, sys, time\n"
+                    "signal.signal(signal.SIGTERM, lambda *_: (print('got SIGTERM', flush=True), sys.exit(0)))\n"
+                    "print('ready', flush=True)\ntime.sleep(60)")
+    supervisor = _script(tmp_path, "supervisor", "import os, sys, time\nfrom pathlib import Path\n"
+                         "from mm_bringup.processes import NodeSpec, ProcessGroup\n"
+                         "group = ProcessGroup(env=dict(os.environ), log_dir=Path(sys.argv[2]))\n"
+                         "group.start(NodeSpec(name='child', executable=sys.argv[1]))\ntime.sleep(60)")
+    log = tmp_path / "logs" / "child.log"
+    proc = subprocess.Popen([supervisor, child, str(tmp_path / "logs")])
+    try:
+        deadline = time.monotonic() + 30  # failure bounds, not timings
+        while "ready" not in (log.read_text() if log.exists() else "") and time.monotonic() < deadline:
+            time.sleep(0.02)
+        proc.kill()  # SIGKILL: the supervisor stops nothing itself
+        while "got SIGTERM" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert "got SIGTERM" in log.read_text()
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_only_a_group_started_from_the_main_thread_sets_the_parent_death_signal() -> None:
+    assert parent_death_signal() is not None
+    from_thread: list[object] = []
+    thread = threading.Thread(target=lambda: from_thread.append(parent_death_signal()))
+    thread.start()
+    thread.join()
+    assert from_thread == [None]  # it would fire when that thread ends (prctl(2))

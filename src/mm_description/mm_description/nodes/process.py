@@ -8,6 +8,11 @@ A signal never interrupts a callback: it completes a future, the executor return
 callbacks, and the node is destroyed normally, so its last messages and files are complete. Exit
 status: 0 when done or stopped by a signal, 2 when a parameter is invalid (the message names it).
 
+A node outlives nothing: the process that started it (`mm run`, a launch, a shell) dying, even by
+SIGKILL, stops it the same way, at the next signal poll: the node is re-parented (to init or a
+subreaper), which :func:`parent_exited` sees (one ``getppid`` per poll). `mm run` also has the kernel
+send SIGTERM (mm_bringup.processes, parent-death signal).
+
 Built around three facts of rclpy 7.1.6's C++ EventsExecutor (the first and last measured here, the
 leak held by tests/test_rclpy_events_executor.py; the second read in rclpy's events_executor.cpp):
 
@@ -49,6 +54,14 @@ SPIN_S = 3600.0
 SIGNAL_POLL_S = 0.1
 #: The signals that stop a node process.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The process that started this one (its parent when this module was imported, early in the process).
+PARENT_AT_START = os.getppid()
+
+
+def parent_exited() -> bool:
+    """Whether the process that started this one has exited: this one has another parent now (init or a
+    subreaper). Always False for a process started by init itself (pid 1), which has nothing to watch."""
+    return PARENT_AT_START != 1 and os.getppid() != PARENT_AT_START
 
 
 class StopSignals:
@@ -85,11 +98,12 @@ class StopSignals:
 
 
 def spin_until(executor: EventsExecutor, poll_node: Node | None, futures: Iterable[Future]) -> None:
-    """Dispatch `executor`'s callbacks until one of `futures` completes (or `poll_node`'s context is shut down).
+    """Dispatch `executor`'s callbacks until one of `futures` completes, this process's parent exits
+    (:func:`parent_exited`, logged) or `poll_node`'s context is shut down.
 
     A STEADY wall timer of SIGNAL_POLL_S on `poll_node` (any node the executor hosts) lets pending Python
-    signal handlers run; without a node there is no timer and the executor is called in SIGNAL_POLL_S
-    slices instead.
+    signal handlers run and checks the parent; without a node there is no timer and the executor is called
+    in SIGNAL_POLL_S slices instead.
     """
     either = Future()
 
@@ -97,13 +111,24 @@ def spin_until(executor: EventsExecutor, poll_node: Node | None, futures: Iterab
         if not either.done():
             either.set_result(None)
 
+    def check_parent() -> None:
+        if not either.done() and parent_exited():
+            text = f"the process that started this one (pid {PARENT_AT_START}) exited: stopping"
+            if poll_node is not None:
+                poll_node.get_logger().warning(text)
+            else:
+                print(text, file=sys.stderr)
+            either.set_result(None)
+
     for future in futures:
         future.add_done_callback(complete)
     poll = None if poll_node is None else poll_node.create_timer(
-        SIGNAL_POLL_S, lambda: None, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        SIGNAL_POLL_S, check_parent, clock=Clock(clock_type=ClockType.STEADY_TIME))
     try:
         while not either.done() and (poll_node is None or poll_node.context.ok()):
             executor.spin_until_future_complete(either, timeout_sec=SIGNAL_POLL_S if poll is None else SPIN_S)
+            if poll is None:
+                check_parent()
     finally:
         if poll is not None and poll_node is not None:
             poll_node.destroy_timer(poll)
