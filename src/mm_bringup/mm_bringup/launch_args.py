@@ -38,7 +38,7 @@ DEFAULTS: dict[str, str] = {
     "seed": "0",
     "duration_s": "0",
     "record": "true",
-    "bag": "mm_bag",
+    "bag": "",  # the recorder's default: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory
 }
 
 #: The package of each executable of the graph (``ros2 run <package> <executable>``).
@@ -128,8 +128,6 @@ def plan(values: Mapping[str, str]) -> LaunchPlan:
     if not hardware_is_file and arg["hardware"] not in HARDWARE_PRESETS:
         raise ConfigError("hardware", arg["hardware"], f"{one_of(HARDWARE_PRESETS)} or a hardware YAML file")
     record = parse_bool("record", arg["record"])
-    if record and not arg["bag"].strip():
-        raise ConfigError("bag", arg["bag"], "a directory path for the recorder's bag")
     controller = Controller(arg["controller"])
     options = RunOptions(controller=controller, trajectory=arg["trajectory"], hardware=arg["hardware"],
                          plant=arg["plant"], seed=_seed(arg["seed"]), duration_s=_duration(arg["duration_s"]),
@@ -138,7 +136,8 @@ def plan(values: Mapping[str, str]) -> LaunchPlan:
         prepared = prepare(options)  # loads the trajectory (names listed when unknown), the preset, the gains
     except ConfigError as exc:
         if exc.field == "--duration":  # the launch calls it duration_s
-            raise ConfigError("duration_s", arg["duration_s"], f"0 (the trajectory's duration) or {exc.allowed}") from exc
+            allowed = f"0 (the trajectory's duration) or {exc.allowed}"
+            raise ConfigError("duration_s", arg["duration_s"], allowed) from exc
         raise
     nodes = []
     for name in node_names(controller):

@@ -1,4 +1,4 @@
-"""The launch file's arguments: every bad value is refused naming the allowed ones; good values give `mm run`'s graph."""
+"""The launch file's arguments: a bad value is refused naming the allowed ones; good ones give `mm run`'s graph."""
 
 from __future__ import annotations
 

@@ -9,9 +9,10 @@ launch with a message listing the allowed ones). Gains, initial state and durati
 
 End and failure (docs/graph.md, "ros2 launch"): the bridge exits 0 once it has stepped the run, the
 recorder once its bag holds every tick of it (``exit_at_run_end``), finalized; both exits (the bridge's
-alone when ``record`` is false) shut the launch down, exit status 0. Any node that exits otherwise fails the launch: the node and its exit code
-are logged, the launch shuts down and exits 1. With ``record`` on, the bridge's first tick waits for
-the recorder (``wait_for_recorder``), so a recorder that cannot record stops the launch before it.
+alone when ``record`` is false) shut the launch down, exit status 0. Any node that exits otherwise
+fails the launch: the node and its exit code are logged, the launch shuts down and exits 1. With
+``record`` on, the bridge's first tick waits for the recorder (``wait_for_recorder``), so a recorder
+that cannot record stops the launch before it.
 Without a ROS install, use `mm run`.
 """
 
@@ -27,6 +28,7 @@ from launch.events.process import ProcessExited
 from launch.logging import get_logger
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 
 from mm_bringup.launch_args import (CONTROLLERS, DEFAULTS, HARDWARE_PRESETS, PLANTS, LaunchPlan, one_of, plan,
                                     trajectory_names)
@@ -42,8 +44,8 @@ ARGUMENTS = {
     "duration_s": (DEFAULTS["duration_s"], "run length [s] of sim time, at most the trajectory's; "
                                            "0 = the trajectory's duration"),
     "record": (DEFAULTS["record"], "start the MCAP recorder: true | false"),
-    "bag": (DEFAULTS["bag"], "output directory of the recorder (a rosbag2 directory; must not exist "
-                             "or be empty)"),
+    "bag": (DEFAULTS["bag"], "output directory of the recorder, a rosbag2 directory that must not exist "
+                             "or be empty; '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
 }
 
 
@@ -70,7 +72,8 @@ def _on_exit(run: LaunchPlan, name: str, ended: set[str]):  # noqa: ANN202 - lau
             ended.add(name)
             if ended < ({"bridge", "recorder"} if run.record else {"bridge"}):
                 return None
-            get_logger("experiment").info("run complete" + (f": bag {run.bag} finalized" if run.record else ""))
+            get_logger("experiment").info("run complete" + (f": bag {run.bag or '(recorder default)'} finalized"
+                                                            if run.record else ""))
             return [EmitEvent(event=Shutdown(reason="run complete"))]
         reason = f"{_exit_text(name, code)} before the end of the run"
         get_logger("experiment").error(reason)
@@ -84,13 +87,18 @@ def _on_exit(run: LaunchPlan, name: str, ended: set[str]):  # noqa: ANN202 - lau
     return handle
 
 
+def _typed(parameters: dict) -> dict:
+    """String values kept strings: launch_ros reads a plain one as YAML (a bag named ``1`` would be an int)."""
+    return {k: ParameterValue(v, value_type=str) if isinstance(v, str) else v for k, v in parameters.items()}
+
+
 def _nodes(context: LaunchContext) -> list:
     run = plan({name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS})
     actions: list = []
     ended: set[str] = set()
     for spec in run.nodes:
         node = Node(package=spec.package, executable=spec.executable, name=spec.name,
-                    parameters=[spec.parameters], output="screen")
+                    parameters=[_typed(spec.parameters)], output="screen")
         on_exit = OnProcessExit(target_action=node, on_exit=_on_exit(run, spec.name, ended))
         actions += [RegisterEventHandler(on_exit), node]
     return actions
