@@ -33,8 +33,11 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+import node_processes  # noqa: E402
 from mm_bringup.bag import BagDamagedError, BagWriter, QosProfile, bag_info, read_messages, recover  # noqa: E402
+from mm_bringup.graph import Controller  # noqa: E402
 from mm_bringup.nodes import message_class  # noqa: E402
+from mm_bringup.run import check_counts  # noqa: E402
 from mm_description import topics  # noqa: E402
 from mm_description.topics import Durability, Topic  # noqa: E402
 
@@ -483,3 +486,24 @@ def test_recorder_does_not_overwrite_an_existing_bag(ros: Ros, tmp_path: Path) -
     assert recorder.wait(timeout=10) == 2
     assert "not empty" in ros._tail()
     assert sorted(p.name for p in bag.iterdir()) == ["keep.txt"]
+
+
+def test_with_exit_at_run_end_the_recorder_ends_itself_once_its_bag_holds_every_tick(ros_domain: int,
+                                                                                    tmp_path: Path) -> None:
+    """How a launch ends (experiment.launch.py): the bridge's last report, then every tick in the bag, exit 0."""
+    bag = tmp_path / "bag"
+    procs = node_processes.start({
+        "recorder": [f"output:={bag}", "exit_at_run_end:=true", "diagnostics_period:=0.25"],
+        "trajectory_generator": [],
+        "computed_torque_controller": [],
+        "bridge": ["plant:=model", "hardware:=ideal", "duration_s:=0.2", "wait_for_recorder:=true"],
+    }, ros_domain, params=())
+    try:
+        code = procs["recorder"].wait(timeout=120)  # a failure bound: it must end by itself
+    except subprocess.TimeoutExpired:
+        code = None
+    outputs = node_processes.stop(procs)
+    assert code == 0, outputs["recorder"]
+    assert bag_info(bag).counts[topics.CLOCK.name] == 100  # finalized, every tick of 0.2 s at 500 Hz
+    assert check_counts(bag, Controller.COMPUTED_TORQUE) == []
+    assert "Traceback" not in outputs["recorder"]
