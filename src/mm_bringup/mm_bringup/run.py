@@ -56,6 +56,7 @@ from mm_description.params import PAPER, RobotParams, apply_overrides, as_dict, 
 from mm_sim.bridge_config import PARAMETERS as BRIDGE_PARAMETERS
 from mm_sim.bridge_config import BridgeConfig
 from mm_sim.config import HardwareConfig, load_hardware_file, load_preset
+from mm_sim.plant import PlantKind
 
 
 #: Wall time [s] a run goes on after a controller's death, beyond the bridge's own timeout (module docstring).
@@ -141,8 +142,8 @@ def prepare(options: RunOptions) -> PreparedRun:
 
     if options.foxglove_port is not None and not 1 <= options.foxglove_port <= 65535:
         raise ConfigError("--foxglove", options.foxglove_port, "a TCP port in 1..65535")
-    if options.plant not in ("pybullet", "model"):
-        raise ConfigError("--plant", options.plant, "pybullet or model")
+    if options.plant not in (plants := [k.value for k in PlantKind]):
+        raise ConfigError("--plant", options.plant, " | ".join(plants))
     check_without(options.controller, options.without)
     gains = load_gains(options.gains)
     hardware_is_file = Path(options.hardware).suffix in (".yaml", ".yml")
