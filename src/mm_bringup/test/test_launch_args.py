@@ -23,6 +23,9 @@ from mm_sim.config import PRESET_NAMES
     ("duration_s", "-2", ">= 0"),
     ("duration_s", "nan", ">= 0"),
     ("duration_s", "41", "(0, 40] s, the length of trajectory 'paper'"),
+    ("without", "bridge", "arm_controller"),
+    ("foxglove", "70000", "[1, 65535]"),
+    ("foxglove", "on", "[1, 65535]"),
 ])
 def test_a_bad_argument_is_refused_with_its_allowed_values(name: str, value: str, allowed: str) -> None:
     with pytest.raises(ConfigError) as info:
@@ -61,4 +64,12 @@ def test_without_recording_no_recorder_starts_and_the_bridge_does_not_wait_for_o
 
 
 def test_arguments_of_the_launch_file_itself_are_left_to_it() -> None:
-    assert [n.name for n in plan({"foxglove": "anything"}).nodes] == list(node_names(Controller.DECENTRALIZED))
+    assert [n.name for n in plan({"log_level": "anything"}).nodes] == list(node_names(Controller.DECENTRALIZED))
+
+
+def test_a_node_left_out_is_neither_started_nor_waited_for_and_the_live_view_starts_first() -> None:
+    run = plan({"without": "arm_controller", "foxglove": "8765"})
+    names = [n.name for n in run.nodes]
+    assert names == ["foxglove_view", *(n for n in node_names(Controller.DECENTRALIZED) if n != "arm_controller")]
+    assert run.nodes[0].parameters["port"] == 8765
+    assert run.nodes[-1].parameters["wait_for_nodes"] == ["trajectory_generator", "platform_controller"]
