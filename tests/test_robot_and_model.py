@@ -72,6 +72,7 @@ def mm_run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     (("--control-rate", "1e9"), ("--control-rate", "[1, 10000]")),
     (("--seed", "-1"), ("--seed", "[0, 2147483647]")),
     (("--param", "bridge.physics_rate_hz:=750"), ("--param bridge.physics_rate_hz", "whole multiple")),
+    (("--param", "platform_controller.kx:=0"), ("--param platform_controller.kx", "> 0")),
 ])
 def test_a_bad_override_exits_2_before_any_node_starts(tmp_path: Path, args: tuple[str, ...],
                                                        names: tuple[str, ...]) -> None:

@@ -137,7 +137,8 @@ class PreparedRun:
 
 def prepare(options: RunOptions) -> PreparedRun:
     """Validate everything and compute each node's parameters; start nothing. Raises ConfigError."""
-    from mm_control.gains import load_gains, node_parameters  # noqa: PLC0415 - keeps `mm --help` light
+    from mm_control.gains import SCHEMA as GAIN_SCHEMA  # noqa: PLC0415 - keeps `mm --help` light
+    from mm_control.gains import check_gain, load_gains, node_parameters  # noqa: PLC0415
     from mm_control.trajectory import load_trajectory
 
     if options.foxglove_port is not None and not 1 <= options.foxglove_port <= 65535:
@@ -185,6 +186,8 @@ def prepare(options: RunOptions) -> PreparedRun:
         if name.startswith(("model.", "robot.")):  # a nested field of the mapping written above
             params[node][name.split(".", 1)[0]][name.split(".", 1)[1]] = value
         else:
+            if name in GAIN_SCHEMA:  # the check the node applies to the same value (its declared range)
+                check_gain(name, value, source=f"--param {node}.{name}")
             params[node][name] = value
     _check_bridge(params["bridge"], overridden={parse_override(t)[1] for t in options.overrides
                                                 if t.startswith("bridge.")})
