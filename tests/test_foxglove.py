@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from websockets.sync.client import ClientConnection, connect
 
-import node_processes
+from mm_bringup.testing import start_nodes, stop_nodes
 from mm_bringup.bag import message_definition
 from mm_bringup.nodes import message_class
 from mm_bringup.nodes.foxglove_view import leads_with_stamp
@@ -99,7 +99,7 @@ def receive(ws: ClientConnection, ids: dict[int, str], wanted: set[str]) -> dict
 def test_the_view_serves_the_contract_as_cdr_with_ros2msg_schemas_and_the_urdf_to_late_clients(ros_domain: int
                                                                                                 ) -> None:
     port = free_port()
-    procs = node_processes.start({"foxglove_view": [f"port:={port}"]}, ros_domain, params=())
+    procs = start_nodes({"foxglove_view": [f"port:={port}"]}, ros_domain, params=())
     try:
         with client(port) as ws:
             assert ws.subprotocol == SUBPROTOCOL
@@ -111,7 +111,7 @@ def test_the_view_serves_the_contract_as_cdr_with_ros2msg_schemas_and_the_urdf_t
                 assert channel["schema"] == message_definition(topic.type)
             ids = subscribe(ws, channels, [topics.JOINT_STATES.name, topics.ROBOT_DESCRIPTION.name])
             # The bridge starts after the subscription: what it publishes first must reach the client.
-            procs.update(node_processes.start(
+            procs.update(start_nodes(
                 {"bridge": ["plant:=model", "wait_for_graph:=false", "duration_s:=0.1"]}, ros_domain, params=()))
             got = receive(ws, ids, {topics.JOINT_STATES.name, topics.ROBOT_DESCRIPTION.name})
         log_time, payload = got[topics.JOINT_STATES.name]
@@ -125,7 +125,7 @@ def test_the_view_serves_the_contract_as_cdr_with_ros2msg_schemas_and_the_urdf_t
             urdf = receive(late, ids, {topics.ROBOT_DESCRIPTION.name})[topics.ROBOT_DESCRIPTION.name][1]
         assert "<robot" in deserialize_message(urdf, String).data
     finally:
-        outputs = node_processes.stop(procs)
+        outputs = stop_nodes(procs)
     assert procs["foxglove_view"].returncode == 0, outputs["foxglove_view"]
 
 

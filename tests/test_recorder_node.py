@@ -33,7 +33,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-import node_processes  # noqa: E402
+from mm_bringup.testing import start_nodes, stop_nodes  # noqa: E402
 from mm_bringup.bag import BagDamagedError, BagWriter, QosProfile, bag_info, read_messages, recover  # noqa: E402
 from mm_bringup.graph import Controller  # noqa: E402
 from mm_bringup.nodes import message_class  # noqa: E402
@@ -492,7 +492,7 @@ def test_with_exit_at_run_end_the_recorder_ends_itself_once_its_bag_holds_every_
                                                                                     tmp_path: Path) -> None:
     """How a launch ends (experiment.launch.py): the bridge's last report, then every tick in the bag, exit 0."""
     bag = tmp_path / "bag"
-    procs = node_processes.start({
+    procs = start_nodes({
         "recorder": [f"output:={bag}", "exit_at_run_end:=true", "diagnostics_period:=0.25"],
         "trajectory_generator": [],
         "computed_torque_controller": [],
@@ -502,7 +502,7 @@ def test_with_exit_at_run_end_the_recorder_ends_itself_once_its_bag_holds_every_
         code = procs["recorder"].wait(timeout=120)  # a failure bound: it must end by itself
     except subprocess.TimeoutExpired:
         code = None
-    outputs = node_processes.stop(procs)
+    outputs = stop_nodes(procs)
     assert code == 0, outputs["recorder"]
     assert bag_info(bag).counts[topics.CLOCK.name] == 100  # finalized, every tick of 0.2 s at 500 Hz
     assert check_counts(bag, Controller.COMPUTED_TORQUE) == []
