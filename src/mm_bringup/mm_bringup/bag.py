@@ -1065,28 +1065,83 @@ def _decompress(chunk: Chunk) -> bytes:
     raise BagError(f"chunk compression {chunk.compression!r} is not supported")
 
 
-class _TopicAccumulator(NamedTuple):
-    """Log times [ns] and payloads of one topic, in the order of the file."""
+#: A MessageIndex record's head: opcode, record length, channel id, byte length of its (log time, offset) pairs.
+_INDEX_HEAD = struct.Struct("<BQHI")
+#: Byte offsets in a Message record: its length, channel id and log time; its data.
+_LENGTH_AT, _CHANNEL_AT, _LOG_TIME_AT, _DATA_AT = 1, 9, 15, _MESSAGE_HEAD.size
+_MESSAGE_OPCODE, _INDEX_OPCODE = int(Opcode.MESSAGE), int(Opcode.MESSAGE_INDEX)
 
-    log_times: list[int]
-    payloads: list[bytes]
+
+class _ChunkPart(NamedTuple):
+    """Messages of one topic in one file: their log times [ns], data starts and sizes [B] in `records`."""
+
+    log_times: NDArray[np.int64]
+    starts: NDArray[np.int64]
+    sizes: NDArray[np.int64]
+    records: NDArray[np.uint8]
 
 
-def _chunk_messages(records: bytes, wanted: dict[int, _TopicAccumulator]) -> None:
-    """Append the log time and data of each Message record of a wanted channel in `records` (a chunk's)."""
+def _u64(records: NDArray[np.uint8], at: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The little-endian uint64 at each byte offset `at` of `records` (as int64: lengths and times fit)."""
+    return records[at[:, None] + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64)
+
+
+def _walk_records(records: bytes, wanted: Iterable[int]) -> dict[int, NDArray[np.int64]]:
+    """Offsets [B] of the Message records of each `wanted` channel in a chunk's `records`, by walking them."""
+    found: dict[int, list[int]] = {c: [] for c in wanted}
     end, pos = len(records), 0
-    message, head = Opcode.MESSAGE, _MESSAGE_HEAD.size
+    message = Opcode.MESSAGE
     while pos < end:
         opcode, length = _RECORD_HEAD.unpack_from(records, pos)
         if opcode == message:
-            _, _, channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(records, pos)
-            topic = wanted.get(channel_id)
-            if topic is not None:
-                topic.log_times.append(log_time)
-                topic.payloads.append(records[pos + head:pos + 9 + length])
+            offsets = found.get(_MESSAGE_HEAD.unpack_from(records, pos)[2])
+            if offsets is not None:
+                offsets.append(pos)
         pos += 9 + length
     if pos != end:
         raise BagDamagedError(f"a chunk's last record runs {pos - end} B past its end")
+    return {c: np.array(o, dtype=np.int64) for c, o in found.items()}
+
+
+def _indexed_offsets(stream: IO[bytes], index: Any, wanted: Iterable[int]) -> dict[int, NDArray[np.int64]]:
+    """Offsets [B] of the Message records of each `wanted` channel in a chunk, from its MessageIndex records."""
+    found: dict[int, NDArray[np.int64]] = {}
+    for channel in wanted:
+        at = index.message_index_offsets.get(channel)
+        if at is None:
+            continue
+        stream.seek(at)
+        opcode, _, channel_id, size = _INDEX_HEAD.unpack(stream.read(_INDEX_HEAD.size))
+        if opcode != _INDEX_OPCODE or channel_id != channel:
+            raise BagDamagedError(f"no message index of channel {channel} at byte {at}")
+        pairs = np.frombuffer(stream.read(size), dtype="<u8")
+        if pairs.size * 8 != size or size % 16:
+            raise BagDamagedError(f"the message index of channel {channel} at byte {at} is cut short")
+        found[channel] = np.sort(pairs[1::2].astype(np.int64))  # file order
+    return found
+
+
+def _file_part(records: NDArray[np.uint8], at: NDArray[np.int64], ends: NDArray[np.int64], channel: int
+               ) -> _ChunkPart:
+    """The messages of `channel` whose Message records start at `at` [B] in `records` (the chunks' records one after
+    the other); `ends`: the end of each one's chunk [B]. Raises BagDamagedError for a record that is not one of
+    `channel`'s messages or runs past its chunk."""
+    if at.size and (np.any(at + _DATA_AT > ends) or np.any(records[at] != _MESSAGE_OPCODE)):
+        raise BagDamagedError(f"a message index of channel {channel} points outside its chunk's messages")
+    stops = at + 9 + _u64(records, at + _LENGTH_AT)
+    channels = records[at[:, None] + np.array([_CHANNEL_AT, _CHANNEL_AT + 1])].copy().view("<u2")[:, 0]
+    if np.any(stops > ends) or np.any(stops < at + _DATA_AT) or np.any(channels != channel):
+        raise BagDamagedError(f"a message record of channel {channel} runs past its chunk's end")
+    return _ChunkPart(_u64(records, at + _LOG_TIME_AT), at + _DATA_AT, stops - at - _DATA_AT, records)
+
+
+def _gather(parts: list[_ChunkPart]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.uint8]]:
+    """(log times [ns], sizes [B], payload bytes one after the other) of a topic's parts, in their order."""
+    if not parts:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint8)
+    log_times = np.concatenate([p.log_times for p in parts])
+    sizes = np.concatenate([p.sizes for p in parts])
+    return log_times, sizes, np.concatenate([_copy_out(p.records, p.starts, p.sizes) for p in parts])
 
 
 def read_topics(
@@ -1096,49 +1151,89 @@ def read_topics(
 
     The same messages, bytes and order (log time, then place in the file) as
     :func:`read_messages`, but as arrays (:class:`TopicMessages`) instead of one tuple per message.
-    Every wanted topic of the bag is in the result, possibly empty.
+    Every wanted topic of the bag is in the result, possibly empty. A chunk's messages are found
+    through its MessageIndex records (read as numpy arrays), or by walking its records when it has none.
     Raises :class:`BagDamagedError` if the bag was not finalized (use :func:`recover`).
     """
     info = bag_info(bag_dir)
     wanted_names = None if topics is None else set(topics)
-    accumulators: dict[str, _TopicAccumulator] = {}
+    accumulators: dict[str, list[_ChunkPart]] = {}
     types: dict[str, str] = {}
     for file_path in info.files:
         with _finalized(file_path) as (stream, reader, summary):
-            wanted: dict[int, _TopicAccumulator] = {}
+            wanted: dict[int, list[_ChunkPart]] = {}
             for channel in summary.channels.values():
                 if wanted_names is not None and channel.topic not in wanted_names:
                     continue
                 if channel.topic not in accumulators:
                     schema = summary.schemas.get(channel.schema_id)
-                    accumulators[channel.topic] = _TopicAccumulator([], [])
+                    accumulators[channel.topic] = []
                     types[channel.topic] = schema.name if schema is not None else ""
                 wanted[channel.id] = accumulators[channel.topic]
             has_messages = summary.statistics is None or summary.statistics.message_count > 0
             if not summary.chunk_indexes and has_messages:
                 raise BagDamagedError(f"{file_path} has no chunk index; run `mm recover BAG` on its bag")
+            chunks: list[bytes] = []
+            found: dict[int, list[NDArray[np.int64]]] = {c: [] for c in wanted}
+            chunk_ends: dict[int, list[NDArray[np.int64]]] = {c: [] for c in wanted}
+            base = 0
             try:
                 for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                     if index.message_index_offsets and not wanted.keys() & index.message_index_offsets.keys():
                         continue  # no message of a wanted topic in this chunk
+                    offsets = (_indexed_offsets(stream, index, wanted) if index.message_index_offsets else None)
                     stream.seek(index.chunk_start_offset + 9)  # past the record's opcode and length
-                    _chunk_messages(_decompress(Chunk.read(ReadDataStream(stream))), wanted)
+                    records = _decompress(Chunk.read(ReadDataStream(stream)))
+                    if offsets is None:
+                        offsets = _walk_records(records, wanted)
+                    for channel, at in offsets.items():
+                        found[channel].append(at + base)
+                        chunk_ends[channel].append(np.full(len(at), base + len(records), dtype=np.int64))
+                    chunks.append(records)
+                    base += len(records)
             except (McapError, struct.error, EOFError, ValueError) as exc:
                 raise BagDamagedError(f"{file_path} is damaged: {exc}") from exc
+            # every chunk's records in one array: each topic's messages of this file are then read at once
+            joined = np.frombuffer(b"".join(chunks), dtype=np.uint8)
+            for channel, parts in wanted.items():
+                if found[channel]:
+                    parts.append(_file_part(joined, np.concatenate(found[channel]),
+                                            np.concatenate(chunk_ends[channel]), channel))
     result: dict[str, TopicMessages] = {}
-    for name, accumulator in accumulators.items():
-        log_times = np.array(accumulator.log_times, dtype=np.int64)
-        payloads = accumulator.payloads
-        if np.any(np.diff(log_times) < 0):
-            order = np.argsort(log_times, kind="stable")  # ties keep their place in the file
-            log_times = log_times[order]
-            payloads = [payloads[i] for i in order]
-        sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads))
+    for name, parts in accumulators.items():
+        log_times, sizes, buffer = _gather(parts)
         offsets = np.zeros_like(sizes)
         np.cumsum(sizes[:-1], out=offsets[1:])
+        if np.any(np.diff(log_times) < 0):
+            order = np.argsort(log_times, kind="stable")  # ties keep their place in the file
+            log_times, sizes, offsets = log_times[order], sizes[order], offsets[order]
+            buffer = _copy_out(buffer, offsets, sizes)
+            offsets = np.zeros_like(sizes)
+            np.cumsum(sizes[:-1], out=offsets[1:])
         result[name] = TopicMessages(topic=name, type=types[name], log_time_ns=log_times, offsets=offsets,
-                                     sizes=sizes, buffer=np.frombuffer(b"".join(payloads), dtype=np.uint8))
+                                     sizes=sizes, buffer=buffer)
     return result
+
+
+def _copy_out(data: NDArray[np.uint8], starts: NDArray[np.int64], sizes: NDArray[np.int64]) -> NDArray[np.uint8]:
+    """The slices ``data[starts[i]:starts[i] + sizes[i]]`` one after the other, in order.
+
+    The messages of one size are copied as rows of a sliding window over `data` (one index per
+    message, not per byte); a topic has one or a few sizes.
+    """
+    firsts = np.zeros(len(sizes), dtype=np.int64)
+    np.cumsum(sizes[:-1], out=firsts[1:])
+    out = np.empty(int(sizes.sum()), dtype=np.uint8)
+    for size in np.unique(sizes).tolist():
+        if size == 0:
+            continue
+        which = np.flatnonzero(sizes == size)
+        rows = np.lib.stride_tricks.sliding_window_view(data, size)[starts[which]]
+        if which.size == len(sizes):
+            out[:] = rows.reshape(-1)
+        else:
+            out.reshape(-1)[firsts[which, None] + np.arange(size)] = rows
+    return out
 
 
 # ------------------------------------------------------------------------------------ recovery
