@@ -22,7 +22,6 @@ from rosbags.typesys import Stores, get_typestore
 
 from mm_bringup.bag import TopicMessages, bag_info, read_topics
 from mm_bringup.cdr import Columns, MessageColumns, Stack, group_by_layout, payload_rows
-from mm_description import kinematics as kin
 from mm_description import topics as T
 from mm_description.errors import MmError
 from mm_description.params import PAPER, RobotParams
@@ -360,6 +359,29 @@ def _quadratic_forms(a: Array, A: Array) -> Array:
     return ((0.5 * a)[:, None, :] @ A @ a[:, :, None])[:, 0, 0]
 
 
+def _projections(model: Any, phi: Array, params: RobotParams) -> tuple[Array, Array]:
+    """P (n x 8 x 6, :meth:`mm_description.dynamics.Model.projection`) and S (n x 3 x 2, :func:`kinematics.S`)
+    at each heading `phi` [rad], all ticks at once.
+
+    Each entry is made by the same float operations, in the same order, as those functions make it
+    for one tick (cosine and sine by ``math``, as there), so each value is bit for bit the same.
+    """
+    c = np.fromiter(map(math.cos, phi.tolist()), dtype=float, count=len(phi))
+    s = np.fromiter(map(math.sin, phi.tolist()), dtype=float, count=len(phi))
+    P = np.broadcast_to(model.projection_at(0.0, 0.0)[0], (len(phi), *model._P_buf.shape)).copy()  # noqa: SLF001
+    i = model._iv_base  # noqa: SLF001 - the rows Model._fill_projection writes
+    P[:, i, 0], P[:, i, 1], P[:, i + 1, 0], P[:, i + 1, 1], P[:, i + 2, 2] = c, s, -s, c, 1.0
+    k = 1.0 / (1.0 + params.d * params.d)
+    row2 = (-params.d * s * k, params.d * c * k, np.full(len(phi), k))
+    row1 = (c, s, np.zeros(len(phi)))
+    for idx, sign in zip(model._iv_wheels, (1.0, -1.0)):  # noqa: SLF001
+        for j in range(3):
+            P[:, idx, j] = (row1[j] + sign * params.L * row2[j]) / params.r
+    S = np.zeros((len(phi), 3, 2))
+    S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1], S[:, 2, 1] = c, -params.d * s, s, params.d * c, 1.0
+    return P, S
+
+
 def lyapunov_series(run: RunData, *, K: Array, params: RobotParams = PAPER, armature: bool = True) -> dict[str, Array]:
     """V1, V2, V3 of eq. 38-39 along the run [J], recomputed from the recorded truth (needs V_des).
 
@@ -386,13 +408,9 @@ def lyapunov_series(run: RunData, *, K: Array, params: RobotParams = PAPER, arma
     ticks = np.flatnonzero(np.isfinite(z).all(axis=1) & np.isfinite(r).all(axis=1))
     n_v = model.pin_model.nv
     M8 = np.empty((len(ticks), n_v, n_v))
-    P = np.empty((len(ticks), n_v, len(q[0])))
-    S = np.empty((len(ticks), 3, 2))
-    zero_velocity = np.zeros(q.shape[1])
     for j, k in enumerate(ticks):
         M8[j] = pin.crba(model.pin_model, model.pin_data, model.pin_q(q[k]))
-        P[j] = model.projection(q[k], zero_velocity)[0]  # P does not depend on q_dot
-        S[j] = kin.S(q[k, 2], params.d)
+    P, S = _projections(model, q[ticks, 2], params)
     M = P.transpose(0, 2, 1) @ (M8 @ P)
     M11_bar = S.transpose(0, 2, 1) @ M[:, :3, :3] @ S
     z_k, r_k = z[ticks], r[ticks]

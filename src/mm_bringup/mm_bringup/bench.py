@@ -3,6 +3,9 @@
 Rows, measured in one run so that the ratios hold on a noisy machine (each row names the CPU model,
 the core count and the git commit):
 
+- ``machine:python`` and ``machine:numpy``, first and last in every run (``--only`` runs too): two fixed
+  workloads (:data:`MACHINE_WORKLOADS`), a yardstick of the machine's speed that day; divide a
+  figure by them to compare runs made on different days (docs/performance.md);
 - ``physics``: the bare PyBullet plant stepped with constant torques (no controllers, no ROS);
 - ``in-process``: :class:`mm_bringup.inprocess.InProcessLoop`, the same plant, hardware emulation,
   references and control laws as the graph, without DDS;
@@ -13,7 +16,8 @@ the core count and the git commit):
 - ``dds``: graph tick time minus in-process tick time, and the messages published per tick (both modes);
 - ``law:*``: per-tick cost of each law on the states of an in-process run, median and p99;
 - ``analysis``: ``mm analyze`` (:func:`mm_bringup.run.analyse_bag`) on the graph's 500 Hz bag
-  [messages/s], figures included, and the bag size; ``analysis:metrics`` and ``analysis:figures``: its
+  [messages/s], figures included, and the bag size; ``analysis per machine``: the same rate times the
+  ``machine:python`` seconds (mean of first and last), messages per pure-Python workload; ``analysis:metrics`` and ``analysis:figures``: its
   two paths (bag to metrics.json and report.md; the figures) measured again, each on its own;
 - ``realtime``: the graph in real-time mode: achieved rate, loop jitter p50/p99, missed deadlines (both modes);
 - ``study``: the same study samples (in-process engine, PyBullet) run one after the other in this process
@@ -28,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import resource
@@ -97,6 +102,39 @@ def git_commit() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return head + ("+dirty" if dirty else "")
+
+
+#: The machine rows' workloads, as (row name, what it is): fixed work whose time tracks the machine's speed.
+_MATMUL_REPEATS = 50
+MACHINE_WORKLOADS = (("machine:python", "pure Python: 3e6 integer additions in a for loop"),
+                     ("machine:numpy", f"numpy: 256x256 float64 matmul x {_MATMUL_REPEATS}"))
+
+
+def machine_workloads() -> dict[str, float]:
+    """Wall seconds [s] of each :data:`MACHINE_WORKLOADS` workload, the fastest of 3 repetitions each."""
+
+    def python() -> None:
+        total = 0
+        for i in range(3_000_000):
+            total += i
+
+    a = np.random.default_rng(0).standard_normal((256, 256))
+
+    def matmul() -> None:
+        b = a
+        for _ in range(_MATMUL_REPEATS):
+            b = a @ b
+            b *= 1.0 / 16.0  # keeps the values finite
+
+    out: dict[str, float] = {}
+    for (name, _), work in zip(MACHINE_WORKLOADS, (python, matmul)):
+        best = math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            work()
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best
+    return out
 
 
 def _time_ticks(step: Callable[[], None], ticks: int) -> float:
@@ -394,7 +432,9 @@ class BenchOptions:
     """`quick`: a smoke test (short runs, few samples). `rates`: control rates [Hz]. `graph_s`: sim seconds
     of the lockstep graph at each rate (default 40 s at 500 Hz, the paper's experiment; 10 s otherwise).
     `realtime_s`: sim seconds of each real-time run (0 skips them). `study_samples` samples of `study_s` sim
-    seconds for the study rows (0 skips them). `out`: where the runs are written."""
+    seconds for the study rows (0 skips them). `only`: ``study`` or ``analysis`` (one graph run at the first
+rate, `graph_s` long, default 10 s, then the analysis rows; `bag`: that bag instead). `out`: where the
+runs are written."""
 
     quick: bool = False
     rates: tuple[float, ...] = (500.0, 1000.0)
@@ -403,6 +443,7 @@ class BenchOptions:
     study_samples: int = 8
     study_s: float = 2.0
     only: str | None = None
+    bag: Path | None = None
     out: Path | None = None
 
 
@@ -416,6 +457,17 @@ def bench(options: BenchOptions) -> list[Row]:
         rows.append(Row(name=name, rate_hz=rate, value=round(value, 3), unit=unit, detail=detail,
                         target=_target(name, rate, value if target_value is None else target_value),
                         machine=who, commit=commit))
+
+    machine_s: dict[str, list[float]] = {name: [] for name, _ in MACHINE_WORKLOADS}
+
+    def machine_rows(when: str) -> None:
+        for (name, what), (_, seconds) in zip(MACHINE_WORKLOADS, machine_workloads().items()):
+            machine_s[name].append(seconds)
+            add(f"{name} {when}", None, seconds, "s", f"{what}, best of 3, {when} in this run")
+
+    def python_s() -> float:
+        """Mean of the machine:python rows measured so far [s]."""
+        return float(np.mean(machine_s["machine:python"]))
 
     def study_rows() -> None:
         if options.study_samples > 0:
@@ -436,9 +488,32 @@ def bench(options: BenchOptions) -> list[Row]:
                     add(f"study:ray {n} workers", None, rate, "samples/s",
                         f"scaling from 1 worker {scaling:.0f} %; " + detail, target_value=scaling)
 
+    machine_rows("first")
+    try:
+        _bench_rows(options, add, study_rows)
+    finally:
+        machine_rows("last")
+    for r in list(rows):  # the analysis rate against the machine, now that both machine rows are in
+        if r.name == "analysis":
+            add("analysis per machine", None, r.value * python_s(), "msg per machine:python",
+                "analysis msg/s x machine:python s (mean of first and last): messages analysed in the time "
+                "of the pure-Python workload")
+    return rows
+
+
+def _bench_rows(options: BenchOptions, add: Callable[..., None], study_rows: Callable[[], None]) -> None:
+    """The rows between the machine rows (:func:`bench`)."""
     if options.only == "study":
         study_rows()
-        return rows
+        return
+    if options.only == "analysis":
+        bag = options.bag
+        out = Path(options.out) if options.out else Path(tempfile.mkdtemp(prefix="mm-bench-"))
+        if bag is None:
+            duration = options.graph_s if options.graph_s is not None else (0.5 if options.quick else 10.0)
+            bag = run_graph(options.rates[0], duration, out / f"graph-{options.rates[0]:g}").out / "bag"
+        _analysis_rows(bench_analysis(bag, out / "analysis"), bag, add)
+        return
     sim_s = 0.4 if options.quick else 4.0
     out = Path(options.out) if options.out else Path(tempfile.mkdtemp(prefix="mm-bench-"))
     inproc: dict[float, float] = {}
@@ -471,14 +546,7 @@ def bench(options: BenchOptions) -> list[Row]:
             if rate == 500.0 and analysed_bag is None:
                 analysed_bag = g.out / "bag"
     if analysed_bag is not None:
-        a = bench_analysis(analysed_bag, out / "analysis")
-        add("analysis", None, a.messages / a.total_s, "msg/s",
-            f"`mm analyze`, figures included: {a.messages} messages, bag {a.bag_bytes / 1e6:.1f} MB, "
-            f"{a.total_s:.2f} s wall, {a.total_cpu_s:.2f} s CPU ({a.messages / a.total_cpu_s:,.0f} msg/s of CPU); "
-            f"its paths alone: metrics {a.metrics_s:.2f} s, figures {a.figures_s:.2f} s ({analysed_bag})")
-        add("analysis:metrics", None, a.messages / a.metrics_s, "msg/s",
-            "load_run + Lyapunov + metrics.json + report.md, without the figures")
-        add("analysis:figures", None, a.figures_s, "s", "write_figures: the paper's Figs. 5-10 (or 11-12) + Lyapunov")
+        _analysis_rows(bench_analysis(analysed_bag, out / "analysis"), analysed_bag, add)
     study_rows()
     if options.realtime_s > 0:
         for mode, compose in GRAPH_MODES:
@@ -492,7 +560,17 @@ def bench(options: BenchOptions) -> list[Row]:
                     f"{lp.get('loop.jitter_p99_us', float('nan')):.0f} us; missed deadlines "
                     f"{lp.get('loop.missed_deadlines', float('nan')):.0f} of {lp.get('loop.ticks', 0):.0f} "
                     f"({duration:g} s)" + ("" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"))
-    return rows
+
+
+def _analysis_rows(a: AnalysisTiming, bag: Path, add: Callable[..., None]) -> None:
+    """The ``analysis`` rows of one :class:`AnalysisTiming` of `bag`."""
+    add("analysis", None, a.messages / a.total_s, "msg/s",
+        f"`mm analyze`, figures included: {a.messages} messages, bag {a.bag_bytes / 1e6:.1f} MB, "
+        f"{a.total_s:.2f} s wall, {a.total_cpu_s:.2f} s CPU ({a.messages / a.total_cpu_s:,.0f} msg/s of CPU); "
+        f"its paths alone: metrics {a.metrics_s:.2f} s, figures {a.figures_s:.2f} s ({bag})")
+    add("analysis:metrics", None, a.messages / a.metrics_s, "msg/s",
+        "load_run + Lyapunov + metrics.json + report.md, without the figures")
+    add("analysis:figures", None, a.figures_s, "s", "write_figures: the paper's Figs. 5-10 (or 11-12) + Lyapunov")
 
 
 def format_rows(rows: list[Row]) -> str:
@@ -520,15 +598,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="samples of the study rows; 0 skips them (default: 8)")
     parser.add_argument("--study-duration", type=float, default=2.0,
                         help="sim seconds of each study sample (default: 2)")
-    parser.add_argument("--only", choices=["study"], default=None, help="only these rows (default: every row)")
+    parser.add_argument("--only", choices=["study", "analysis"], default=None,
+                        help="only these rows, between the machine rows (default: every row)")
+    parser.add_argument("--bag", type=Path, default=None,
+                        help="with --only analysis: time `mm analyze` on this bag instead of a fresh 10 s run")
     parser.add_argument("--out", type=Path, default=None, help="directory for the runs (default: a temporary one)")
 
 
 def main_bench(args: argparse.Namespace) -> int:
-    """Run the bench, print the table, write `--json`."""
+    """Run the bench, print the table, write `--json`. Exit 2 for a `--bag` that cannot be used."""
+    if args.bag is not None and (args.only != "analysis" or not (args.bag / "metadata.yaml").is_file()):
+        print(f"mm bench: --bag {args.bag} needs --only analysis and a bag directory (with metadata.yaml)",
+              file=sys.stderr)
+        return 2
     rows = bench(BenchOptions(quick=args.quick, rates=tuple(args.rates), graph_s=args.graph_duration,
                               realtime_s=args.realtime_duration, study_samples=args.study_samples,
-                              study_s=args.study_duration, only=args.only, out=args.out))
+                              study_s=args.study_duration, only=args.only, bag=args.bag, out=args.out))
     print(format_rows(rows))
     if args.json is not None:
         args.json.write_text(json.dumps([asdict(r) for r in rows], indent=2) + "\n", encoding="utf-8")
