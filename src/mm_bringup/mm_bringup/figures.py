@@ -81,11 +81,12 @@ def thin(*coords: np.ndarray, buckets: int = THIN_BUCKETS) -> tuple[np.ndarray, 
 def _save(fig: Figure, path: Path) -> Path:
     """Lay out, write `path` as PNG at the figure's own resolution (:data:`DPI`), close.
 
-    `tight_layout` leaves a placeholder layout engine on the figure, for which `savefig` would draw
-    the whole figure once more before drawing it into the file; the layout is done, so it is removed.
+    `tight_layout` leaves a placeholder layout engine on the figure (``set_layout_engine("none")``
+    keeps that placeholder), for which `savefig` would draw the whole figure once more before
+    drawing it into the file; the layout is done, so the engine is removed (``None``).
     """
     fig.tight_layout()
-    fig.set_layout_engine("none")
+    fig.set_layout_engine(None)
     fig.savefig(path, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})  # Agg, chosen by the file name
     return path
 
