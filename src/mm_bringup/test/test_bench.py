@@ -64,3 +64,12 @@ def test_study_rows_time_the_same_samples_bare_and_on_ray() -> None:
 
     t = bench_study(2, 0.1, workers=(1,))
     assert t.samples == 2 and t.bare_s > 0.0 and t.ray_s[1] > 0.0 and t.start_s[1] > 0.0
+
+
+def test_machine_rows_come_first_and_last_in_an_only_run() -> None:
+    from mm_bringup.bench import MACHINE_WORKLOADS, BenchOptions, bench
+
+    rows = bench(BenchOptions(only="study", study_samples=0))
+    names = [name for name, _ in MACHINE_WORKLOADS]
+    assert [r.name for r in rows] == [f"{n} first" for n in names] + [f"{n} last" for n in names]
+    assert all(r.unit == "s" and r.value > 0 for r in rows)
