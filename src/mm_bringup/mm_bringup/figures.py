@@ -255,6 +255,14 @@ def figure_functions(controller: str, *, lyapunov: dict[str, np.ndarray] | None 
     return funcs
 
 
+#: Drawing time of each figure relative to Fig. 5 (profiled on a 10 s run), to hand the longest out first.
+_RELATIVE_COST: dict[FigureFunction, float] = {
+    _joint_errors: 2.3, _lyapunov: 2.3, _joint_tracking_and_errors: 3.5, _platform_tracking_and_errors: 3.0,
+    _platform_tracking: 1.9, _joint_tracking: 2.1, _platform_errors: 1.5, _end_effector_path: 1.5,
+    _platform_path: 1.0,
+}
+
+
 def default_workers(figures: int) -> int:
     """Worker processes for `figures` figures: one per core this process may run on, at most one per figure.
 
@@ -314,9 +322,11 @@ def write_figures(run: RunData, out_dir: Path, *, controller: str, arm_window_s:
     gc.freeze()
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
-            futures = [pool.submit(_draw_in_worker, f) for f in funcs]
+            # the longest figures first, so that no worker is left with a long one at the end
+            order = sorted(range(len(funcs)), key=lambda i: -_RELATIVE_COST.get(funcs[i], 1.0))
+            futures = {i: pool.submit(_draw_in_worker, funcs[i]) for i in order}
             try:
-                results = [fut.result() for fut in futures]
+                results = [futures[i].result() for i in range(len(funcs))]
             except BaseException:  # a worker died, or Ctrl-C: drop the figures not started; the exit joins
                 pool.shutdown(cancel_futures=True)
                 raise
