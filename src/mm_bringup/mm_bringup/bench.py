@@ -17,8 +17,9 @@ the core count and the git commit):
 - ``law:*``: per-tick cost of each law on the states of an in-process run, median and p99;
 - ``analysis``: ``mm analyze`` (:func:`mm_bringup.run.analyse_bag`) on the graph's 500 Hz bag
   [messages/s], figures included, and the bag size; ``analysis per machine``: the same rate times the
-  ``machine:python`` seconds (mean of first and last), messages per pure-Python workload; ``analysis:metrics`` and ``analysis:figures``: its
-  two paths (bag to metrics.json and report.md; the figures) measured again, each on its own;
+  ``machine:python`` seconds (mean of first and last), messages per pure-Python workload;
+  ``analysis:metrics`` and ``analysis:figures``: its two paths (bag to metrics.json and report.md;
+  the figures) measured again, each on its own;
 - ``realtime``: the graph in real-time mode: achieved rate, loop jitter p50/p99, missed deadlines (both modes);
 - ``study``: the same study samples (in-process engine, PyBullet) run one after the other in this process
   (``study:bare``), then as Ray tasks on a local Ray with 1 and 2 workers: samples and robot-seconds per
@@ -433,8 +434,8 @@ class BenchOptions:
     of the lockstep graph at each rate (default 40 s at 500 Hz, the paper's experiment; 10 s otherwise).
     `realtime_s`: sim seconds of each real-time run (0 skips them). `study_samples` samples of `study_s` sim
     seconds for the study rows (0 skips them). `only`: ``study`` or ``analysis`` (one graph run at the first
-rate, `graph_s` long, default 10 s, then the analysis rows; `bag`: that bag instead). `out`: where the
-runs are written."""
+    rate, `graph_s` long, default 10 s, then the analysis rows; `bag`: that bag instead). `out`: where the
+    runs are written."""
 
     quick: bool = False
     rates: tuple[float, ...] = (500.0, 1000.0)
