@@ -22,7 +22,8 @@ from mm_sim.rate import K_DR_PAPER
 
 class Mode(Enum):
     """LOCKSTEP: publish t_k, wait for both commands stamped t_k, then step (reproducible).
-    REALTIME: step on the wall clock with the newest command; a watchdog zeroes stale ones."""
+    REALTIME: the plant follows the wall clock (mm_sim.realtime): each period with the newest command;
+    a late tick steps every period that elapsed; the motor drivers' watchdog zeroes stale commands."""
 
     LOCKSTEP = "lockstep"
     REALTIME = "realtime"
@@ -58,7 +59,7 @@ PARAMETERS: dict[str, Spec] = {
                                  "tick [s]. DDS discovery may still be matching the controllers' writers with this "
                                  "node's readers when every endpoint is already visible in the graph", 1e-3, 600.0),
     "watchdog_timeout_s": Spec("motor-driver watchdog: a held command older than this is replaced by zero torque "
-                               "(sim time for radio loss, wall time for realtime staleness) [s]", 1e-3, 60.0),
+                               "(sim time, which follows the wall clock in realtime) [s]", 1e-3, 60.0),
     "seed": Spec("seed of the radio's random generator [-]", 0, 2**31 - 1),
     "duration_s": Spec("stop and exit 0 when sim time reaches this [s]; 0 = run forever", 0.0, 1e7),
     "q0": Spec("initial state [x m, y m, phi rad, q1 rad, q2 rad, q3 rad] of C in odom and the arm"),

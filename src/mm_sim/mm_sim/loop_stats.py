@@ -6,7 +6,9 @@ The bridge calls :meth:`LoopStats.tick` at the start of every control tick with 
 
 Definitions (control period dt [s]):
 - achieved rate [Hz]: (ticks - 1) / (wall time from the first to the last tick);
-- jitter of tick k [s]: |(w_k - w_{k-1}) - dt|, the deviation of one wall period from dt;
+- jitter of tick k [s]: |(w_k - w_{k-1}) - dt|, the deviation of one wall period from dt; or, for a loop
+  on a wall-clock schedule (the real-time bridge, :mod:`mm_sim.realtime`), |w_k - due_k|, the deviation
+  of the tick from the time it was due (``due_s`` given to :meth:`LoopStats.tick`);
 - a missed deadline: a tick that started more than one period after it was due (counted by the
   caller, which owns the schedule, and passed in as ``missed``).
 
@@ -37,14 +39,15 @@ class LoopStats:
         self.jitter_max_us = 0.0
         self._histogram = np.zeros(HISTOGRAM_US + 1, dtype=np.int64)
 
-    def tick(self, wall_s: float) -> None:
-        """Record the start of one tick at wall time `wall_s` [s]."""
-        if self.ticks:
-            jitter_us = abs((wall_s - self.last) - self.dt) * 1e6
+    def tick(self, wall_s: float, *, due_s: float | None = None) -> None:
+        """Record the start of one tick at wall time `wall_s` [s], due at `due_s` [s] (None: one period after the
+        previous tick)."""
+        if due_s is not None or self.ticks:
+            jitter_us = abs(wall_s - (due_s if due_s is not None else self.last + self.dt)) * 1e6
             self._histogram[min(int(jitter_us), HISTOGRAM_US)] += 1
             if jitter_us > self.jitter_max_us:
                 self.jitter_max_us = jitter_us
-        else:
+        if not self.ticks:
             self.first = wall_s
         self.last = wall_s
         self.ticks += 1

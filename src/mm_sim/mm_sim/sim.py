@@ -6,8 +6,9 @@ The bridge node is a thin shell around :class:`Simulator`. Per control tick k (t
    passes the measurement through the sensor radio; it returns what the controller PC sees
    (:class:`Observation`).
 2. :meth:`Simulator.advance` takes the commands stamped t_k (None for a command that did not come:
-   lockstep timeout or realtime watchdog), sends them through the command radio, lets the motor
-   drivers apply the newest command they hold, and steps the plant to t_{k+1}.
+   lockstep timeout), sends them through the command radio, lets the motor drivers apply the
+   newest command they hold, and steps the plant to t_{k+1}. :data:`HOLD` sends nothing: the
+   driver applies what it holds (real time: no new command since the last step).
 
 Motor-driver policy: a command that did not come at tick k zeroes that subsystem's torque for the
 step (counted in ``watchdog_trips``). A driver whose held command is older than
@@ -35,6 +36,18 @@ Array = NDArray[np.float64]
 
 ZERO_WHEELS = np.zeros(2)
 ZERO_ARM = np.zeros(3)
+
+
+class _Hold:
+    """The type of :data:`HOLD`."""
+
+    def __repr__(self) -> str:
+        return "HOLD"
+
+
+#: A command argument of :meth:`Simulator.advance`: nothing new sent; the motor driver applies the command it
+#: holds (zero once it is older than the watchdog timeout).
+HOLD = _Hold()
 
 
 @dataclass(frozen=True)
@@ -119,11 +132,12 @@ class Simulator:
             self.sensor_link.held = seen = measurement
         return Observation(k=self.k, t=self.t, truth=truth, measurement=seen, tau_applied=truth.tau_motor)
 
-    def _driver(self, channel: RadioChannel[Array], command: Array | None, zero: Array) -> Array:
+    def _driver(self, channel: RadioChannel[Array], command: Array | _Hold | None, zero: Array) -> Array:
         if command is None:
             self.watchdog_trips += 1
             return zero
-        channel.send(self.k, command)
+        if not isinstance(command, _Hold):
+            channel.send(self.k, command)
         held = channel.receive(self.k)
         if held is None or channel.held_arrived is None or self.k - channel.held_arrived >= self.watchdog_ticks:
             if held is not None:
@@ -132,8 +146,8 @@ class Simulator:
             return zero
         return held
 
-    def advance(self, tau_wheels: Array | None, tau_arm: Array | None) -> None:
-        """Apply the commands stamped t_k (None: missing) and step the plant to t_{k+1}."""
+    def advance(self, tau_wheels: Array | _Hold | None, tau_arm: Array | _Hold | None) -> None:
+        """Apply the commands stamped t_k (None: missing; HOLD: none sent, the held one) and step to t_{k+1}."""
         w = self._driver(self.wheel_link, tau_wheels, ZERO_WHEELS)
         a = self._driver(self.arm_link, tau_arm, ZERO_ARM)
         self.plant.step(w, a, self.control_dt)

@@ -38,3 +38,11 @@ def test_the_histogram_is_preallocated() -> None:
 def test_an_invalid_period_is_refused() -> None:
     with pytest.raises(ValueError, match="dt"):
         LoopStats(0.0)
+
+
+def test_a_scheduled_loop_measures_jitter_against_the_due_times() -> None:
+    s = LoopStats(0.001)
+    for k in range(100):
+        s.tick(k * 0.001 + 0.0002, due_s=k * 0.001)  # every tick 200 us late, periods exact
+    out = s.summary(missed=0)
+    assert 199.0 < out["loop.jitter_p50_us"] < 201.0 and out["loop.jitter_max_us"] == pytest.approx(200.0, abs=1e-3)

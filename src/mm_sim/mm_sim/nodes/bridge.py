@@ -35,7 +35,8 @@ from mm_description.nodes.robot_parameters import ROBOT, declare_robot
 from mm_sim.config import Drive, HardwareConfig, load_hardware_file, load_preset
 from mm_sim.loop_stats import LoopStats
 from mm_sim.rate import control_rate_warning
-from mm_sim.sim import Simulator, make_plant
+from mm_sim.realtime import Schedule
+from mm_sim.sim import HOLD, Simulator, make_plant
 
 WHEEL, ARM = "wheel", "arm"
 #: The recorder's node name.
@@ -114,8 +115,9 @@ class Bridge(Node):
         self._msg_truth_joints = conv.joint_state()
         self._sync: StampSync[np.ndarray] = StampSync((WHEEL, ARM), max_pending=4)
         self._current: dict[str, np.ndarray] = {}  # valid commands stamped t_k (lockstep)
-        self._newest: dict[str, tuple[int, float, np.ndarray]] = {}  # realtime: (stamp ns, wall s, effort)
-        self.counters: dict[str, int] = {"rejected": 0, "lockstep_timeouts": 0, "missed_ticks": 0}
+        self._newest: dict[str, tuple[int, np.ndarray]] = {}  # realtime: (stamp ns, effort) of the newest command
+        self._sent: dict[str, int] = {}  # realtime: stamp [ns] of the last command sent to the motor drivers
+        self.counters: dict[str, int] = {"rejected": 0, "lockstep_timeouts": 0, "missed_ticks": 0, "stale_ticks": 0}
         for side in (WHEEL, ARM):
             self.counters[f"rejected.{self._topic_of[side]}"] = 0
         self._last_log: dict[str, float] = {}  # key -> time.monotonic() of its last throttled log line
@@ -140,7 +142,11 @@ class Bridge(Node):
         self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
         self._watch_timer = None
         self._rt_timer = None
-        self._rt_next = 0.0
+        self._schedule: Schedule | None = None  # realtime: the wall-clock schedule, from the first tick
+        #: Messages published per per-tick topic (reported as ``published.<topic>`` in the final /diagnostics).
+        self.published = {name: 0 for name in (topics.CLOCK.name, cfg.joint_states_topic, cfg.odom_topic,
+                                               cfg.ground_truth_topic, cfg.ground_truth_joint_states_topic)}
+        self._diag_k = -1  # tick of the last periodic /diagnostics
         self.get_logger().info(
             f"bridge: plant {cfg.plant.value}, hardware {self.hw.name}, {cfg.mode.value}, control "
             f"{cfg.control_rate_hz:g} Hz, physics {cfg.physics_rate_hz:g} Hz, seed {cfg.seed}")
@@ -191,14 +197,18 @@ class Bridge(Node):
             self._watch_timer = self.create_timer(period, self._check_deadline, clock=steady)
             self._publish_tick()
         else:
-            self._rt_next = time.monotonic() + self.cfg.control_dt  # when the first timer tick is due
+            start = time.monotonic()
+            self._schedule = Schedule(self.cfg.control_dt, start, end_tick=self.cfg.duration_ticks)
+            self._publish_tick(due_s=start)
+            self._waiting = False
             self._rt_timer = self.create_timer(self.cfg.control_dt, self._realtime_tick, clock=steady)
 
     # -- one tick -----------------------------------------------------------------------------------------
 
-    def _publish_tick(self) -> None:
-        """Publish /clock t_k and the state stamped t_k; in lockstep, start waiting for the commands."""
-        self.loop_stats.tick(time.monotonic())
+    def _publish_tick(self, *, due_s: float | None = None) -> None:
+        """Publish /clock t_k and the state stamped t_k; in lockstep, start waiting for the commands.
+        `due_s`: wall time [s] the tick was due (real time; its jitter is measured against it)."""
+        self.loop_stats.tick(time.monotonic(), due_s=due_s)
         ob = self.sim.observe()
         t_ns = ob.k * self._dt_ns
         stamp = conv.time_msg(t_ns)
@@ -208,7 +218,11 @@ class Bridge(Node):
         self.pub_odom.publish(conv.fill_odometry(self._msg_odom, stamp, m.odom_pose, m.odom_twist))
         self.pub_truth.publish(conv.fill_truth(self._msg_truth, stamp, ob.truth))
         self.pub_truth_joints.publish(conv.fill_truth_joint_state(self._msg_truth_joints, stamp, ob.truth))
-        if ob.k % self.cfg.diagnostics_period_ticks == 0:
+        for name in self.published:
+            self.published[name] += 1
+        period = self.cfg.diagnostics_period_ticks
+        if ob.k // period > self._diag_k // period:  # every period ticks (real time: the first tick past one)
+            self._diag_k = ob.k
             self._publish_diagnostics(stamp)
         self._tick_ns = t_ns
         self._current = {}
@@ -246,23 +260,39 @@ class Bridge(Node):
         self._advance(self._current.get(WHEEL), self._current.get(ARM))
 
     def _realtime_tick(self) -> None:
-        if self.done:
+        """Step the plant to the newest tick the wall clock has reached (mm_sim.realtime), each period with the
+        command the motor drivers hold, and publish that tick's state (or end the run)."""
+        schedule = self._schedule
+        if self.done or schedule is None:
             return
         now = time.monotonic()
-        # A tick that starts more than one period after it was due misses its deadline; the schedule is then
-        # re-based on it, so one overrun counts once (not every later tick of a loop that fell behind).
-        late = now - self._rt_next > self.cfg.control_dt
-        if late:
-            self.counters["missed_ticks"] += 1
-        self._rt_next = (now if late else self._rt_next) + self.cfg.control_dt
-        self._publish_tick()
+        plan = schedule.plan(now, self.sim.k)
+        if plan is None:
+            return
+        for _ in range(plan.steps):
+            j = self.sim.k
+            commands: dict[str, object] = {}
+            command_ticks: list[int | None] = []
+            for side in (WHEEL, ARM):
+                newest = self._newest.get(side)
+                command_ticks.append(None if newest is None else newest[0] // self._dt_ns)
+                if newest is not None and newest[0] != self._sent.get(side):
+                    self._sent[side] = newest[0]
+                    commands[side] = newest[1]
+                else:
+                    commands[side] = HOLD  # nothing new: the driver applies what it holds (its watchdog)
+            if any(c is None for c in command_ticks):
+                schedule.stale_step(j, None)
+            else:
+                schedule.stale_step(j, min(c for c in command_ticks if c is not None))
+            self.sim.advance(commands[WHEEL], commands[ARM])  # type: ignore[arg-type]
+        self.counters["missed_ticks"] = schedule.missed
+        self.counters["stale_ticks"] = schedule.stale
+        if plan.final:
+            self._finish()
+            return
+        self._publish_tick(due_s=schedule.due_s(plan.target))
         self._waiting = False
-        commands: dict[str, np.ndarray | None] = {}
-        for side in (WHEEL, ARM):
-            newest = self._newest.get(side)
-            fresh = newest is not None and now - newest[1] <= self.cfg.watchdog_timeout_s
-            commands[side] = newest[2] if fresh and newest is not None else None
-        self._advance(commands[WHEEL], commands[ARM])
 
     # -- commands ------------------------------------------------------------------------------------------
 
@@ -296,7 +326,7 @@ class Bridge(Node):
                 self._reject(side, "stamp", f"stamp {t_ns * 1e-9:.6f} s is not newer than the last command "
                                             "or lies in the future")
                 return
-            self._newest[side] = (t_ns, time.monotonic(), effort)
+            self._newest[side] = (t_ns, effort)
             return
         if not self._waiting or t_ns != self._tick_ns:
             self._reject(side, "stamp", f"stamp {t_ns * 1e-9:.6f} s, the bridge waits for t_k = "
@@ -317,6 +347,9 @@ class Bridge(Node):
         counters.update(self.sim.counters())
         if final:  # `finished` marks the last report (a launch's recorder ends on it, with `ticks`)
             counters.update(self.loop_stats.summary(missed=self.counters["missed_ticks"]), finished=1)
+            counters.update({f"published.{name}": n for name, n in self.published.items()})
+            if self._schedule is not None:
+                counters.update(self._schedule.summary(time.monotonic(), self.sim.k))
         bad = counters["rejected"] + counters["lockstep_timeouts"] + counters["watchdog_trips"]
         self.pub_diag.publish(conv.diagnostics(stamp, self.get_name(), counters, level_ok=bad == 0,
                                                message="ok" if bad == 0 else "commands rejected or missing"))
