@@ -5,7 +5,8 @@ Tick k is due at wall time ``start_s + k dt`` (``time.monotonic()`` [s]). When t
 n (n - k control periods, each with the command the motor drivers hold) and the bridge publishes
 the state of tick n only. The ticks k+1 .. n-1 were passed over: their state was never published
 (their period was overrun), and each counts as a missed deadline. Sim time therefore follows the
-wall clock whatever the load; a slow loop publishes fewer states, it never falls behind.
+wall clock whatever the load; a slow loop publishes fewer states, it never waits. Only a plant whose
+computation is itself slower than real time falls behind (one wake-up steps at most CATCH_UP_S).
 
 A step from tick j to j+1 is stale when the newest command the bridge holds was not stamped t_j
 (no command, or one older than one period). Lateness of a published tick: now - due(n) [s].
@@ -19,6 +20,10 @@ from dataclasses import dataclass
 
 #: A wake-up this share of a period before a tick is due counts as on time (timer rounding).
 EARLY_SHARE = 0.05
+#: At most this much sim time [s] is stepped in one wake-up, so that the bridge takes the commands and publishes
+#: a state in between. A plant that computes slower than real time therefore falls behind the wall clock, by
+#: what its computation costs beyond real time (reported: ``rt.sim_over_wall`` < 1, ``rt.step_wall_s``).
+CATCH_UP_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -54,6 +59,8 @@ class Schedule:
         self.missed = 0
         self.stepped = 0
         self.stale = 0
+        self.step_wall_s = 0.0
+        self.max_steps = max(1, math.ceil(CATCH_UP_S / self.dt - 1e-9))
 
     def due_s(self, k: int) -> float:
         """Wall time [s] at which tick `k` is due."""
@@ -69,8 +76,9 @@ class Schedule:
         n = self.newest_due(now_s)
         if n <= k:
             return None
-        final = bool(self.end_tick) and n >= self.end_tick
         target = min(n, self.end_tick) if self.end_tick else n
+        target = min(target, k + self.max_steps)  # the rest at the next wake-up
+        final = bool(self.end_tick) and target >= self.end_tick
         # Passed over: k+1 .. target-1, and the final tick itself is never published.
         missed = target - k - 1
         self.missed += missed
@@ -86,11 +94,16 @@ class Schedule:
         self.stale += stale
         return stale
 
+    def stepped_for(self, wall_s: float) -> None:
+        """Count `wall_s` [s] of wall time spent stepping the plant (``rt.step_wall_s``)."""
+        self.step_wall_s += wall_s
+
     def summary(self, now_s: float, k: int) -> dict[str, float | int]:
         """``rt.*`` figures at wall time `now_s` with the plant at tick `k`: published, missed, stepped, stale
-        ticks, sim time [s], wall time since tick 0 was due [s] and their ratio."""
+        ticks, sim time [s], wall time since tick 0 was due [s] and their ratio, wall time spent stepping [s]."""
         wall = now_s - self.start_s
         sim = k * self.dt
         return {"rt.published_ticks": self.published, "rt.missed_ticks": self.missed, "rt.stepped_ticks": self.stepped,
                 "rt.stale_ticks": self.stale, "rt.sim_s": round(sim, 6), "rt.wall_s": round(wall, 6),
-                "rt.sim_over_wall": round(sim / wall, 4) if wall > 0 else 0.0}
+                "rt.sim_over_wall": round(sim / wall, 4) if wall > 0 else 0.0,
+                "rt.step_wall_s": round(self.step_wall_s, 6)}

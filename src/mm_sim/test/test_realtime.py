@@ -72,3 +72,13 @@ def test_invalid_arguments_are_refused() -> None:
         Schedule(0.0, 0.0)
     with pytest.raises(ValueError, match="end_tick"):
         Schedule(0.001, 0.0, end_tick=-1)
+
+
+def test_one_wake_up_steps_at_most_the_catch_up_time_and_the_rest_follows() -> None:
+    s = Schedule(0.001, 0.0, end_tick=1000)
+    first = s.plan(0.5, 0)  # 500 periods due at once
+    assert first is not None and first.steps == s.max_steps == 50 and first.late_s == pytest.approx(0.45)
+    k = first.target
+    while (plan := s.plan(0.5, k)) is not None:  # the backlog, in wake-ups at the same instant
+        k = plan.target
+    assert k == 500 and s.stepped == 500 and s.published + s.missed == 501

@@ -286,6 +286,7 @@ class Bridge(Node):
             else:
                 schedule.stale_step(j, min(c for c in command_ticks if c is not None))
             self.sim.advance(commands[WHEEL], commands[ARM])  # type: ignore[arg-type]
+        schedule.stepped_for(time.monotonic() - now)
         self.counters["missed_ticks"] = schedule.missed
         self.counters["stale_ticks"] = schedule.stale
         if plan.final:
