@@ -366,7 +366,10 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
                 # Everything published has been sent; wait until the recorder reports it written.
                 ticks = round(run.duration_s * run.control_rate_hz)
                 topics = per_tick_topics(run.options.controller, realtime=run.options.realtime)
-                supervisor.spin_until(lambda: all(supervisor.recorded(t) >= ticks for t in topics), timeout_s=10.0)
+                report = supervisor.diagnostics.get("bridge", {})  # real time: fewer published than ticks
+                want = {t: int(report.get(f"{PUBLISHED}{t}", ticks)) for t in topics}
+                supervisor.spin_until(lambda: all(supervisor.recorded(t) >= want[t] for t in topics),
+                                      timeout_s=10.0)
         for node in died:
             how = f" (killed by {signal.Signals(-node.returncode).name})" if (node.returncode or 0) < 0 else ""
             failures.append(f"node {node.spec.name} died with exit code {node.returncode}{how}; "
@@ -400,9 +403,18 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
             failures.append(f"the bag could not be analysed: {exc}")
         else:
             result.metrics["wall_s"] = result.wall_s
-            analysis.write_metrics(result.metrics, run.out / "metrics.json")
     # Checked with or without analysis: a bag missing ticks must never pass as a clean run.
-    failures.extend(check_counts(bag_dir, run.options.controller, realtime=run.options.realtime))
+    report = bridge_report(bag_dir)
+    failures.extend(check_counts(bag_dir, run.options.controller, realtime=run.options.realtime, report=report))
+    lost = losses(bag_dir, report)
+    if run.options.realtime:  # the plant does not wait for the recorder: a loss is reported, counted, not hidden
+        warnings.extend(f"the bag lost {n} of {report[PUBLISHED + t]} messages on {t} (the recorder fell behind)"
+                        for t, n in lost.items() if n)
+    if result.metrics is not None:
+        result.metrics["lost"] = lost
+        if run.options.realtime:
+            result.metrics["realtime"] = realtime_figures(report)
+        analysis.write_metrics(result.metrics, run.out / "metrics.json")
     return result
 
 
@@ -416,14 +428,68 @@ def _death_grace_s(run: PreparedRun) -> float:
     return 2.0 * float(bridge.get(key, getattr(BridgeConfig(), key))) + DEATH_GRACE_S
 
 
-def check_counts(bag_dir: Path, controller: Controller, *, realtime: bool = False) -> list[str]:
-    """Every per-tick topic must hold as many messages as there were ticks (/clock messages)."""
+#: Key prefix of the bridge's final /diagnostics report: messages it published per topic.
+PUBLISHED = "published."
+
+
+def bridge_report(bag_dir: Path) -> dict[str, str]:
+    """The key/values of the bridge's final /diagnostics report in the bag (key ``finished``), {} if none."""
+    from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
+
+    from mm_bringup.bag import read_messages  # noqa: PLC0415
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    found: dict[str, str] = {}
+    try:
+        for m in read_messages(bag_dir, topics=["/diagnostics"]):
+            for status in store.deserialize_cdr(m.data, m.type).status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.name == "bridge" and "finished" in values:
+                    found = values
+    except MmError:
+        return {}
+    return found
+
+
+def losses(bag_dir: Path, report: Mapping[str, str]) -> dict[str, int]:
+    """Messages the bridge published (its final report's ``published.<topic>``) that the bag does not hold, per
+    topic; {} without a final report."""
+    counts = bag_info(bag_dir).counts
+    return {k[len(PUBLISHED):]: max(0, int(v) - counts.get(k[len(PUBLISHED):], 0))
+            for k, v in report.items() if k.startswith(PUBLISHED)}
+
+
+def realtime_figures(report: Mapping[str, str]) -> dict[str, float]:
+    """The real-time loop's figures of the bridge's final report (mm_sim.realtime, mm_sim.loop_stats): sim over
+    wall time, ticks stepped, published, missed, stale, and the jitter p50/p99 [us] against the due times."""
+    keys = {"sim_over_wall": "rt.sim_over_wall", "sim_s": "rt.sim_s", "wall_s": "rt.wall_s",
+            "stepped_ticks": "rt.stepped_ticks", "published_ticks": "rt.published_ticks",
+            "missed_deadlines": "rt.missed_ticks", "stale_ticks": "rt.stale_ticks",
+            "jitter_p50_us": "loop.jitter_p50_us", "jitter_p99_us": "loop.jitter_p99_us"}
+    return {name: float(report[key]) for name, key in keys.items() if key in report}
+
+
+def check_counts(bag_dir: Path, controller: Controller, *, realtime: bool = False,
+                 report: Mapping[str, str] | None = None) -> list[str]:
+    """Lockstep: every per-tick topic must hold as many messages as there were ticks (/clock messages), and none
+    the bridge published may be missing (`report`: its final /diagnostics, :func:`bridge_report`). Real time:
+    the bridge's topics must hold one message per published tick (the bridge publishes the newest tick only);
+    messages the recorder lost are not a failure there but counted (:func:`losses`)."""
     counts = bag_info(bag_dir).counts
     ticks = counts.get("/clock", 0)
+    report = report or {}
     problems = []
     for topic in per_tick_topics(controller, realtime=realtime):
+        published = report.get(PUBLISHED + topic)
+        if realtime and published is not None:
+            if counts.get(topic, 0) > int(published):
+                problems.append(f"bag holds {counts.get(topic, 0)} messages on {topic}, more than the {published} "
+                                "the bridge published")
+            continue
         if counts.get(topic, 0) != ticks:
             problems.append(f"bag holds {counts.get(topic, 0)} messages on {topic}, expected {ticks} (one per tick)")
+        elif published is not None and int(published) != ticks:
+            problems.append(f"bag holds {ticks} messages on {topic}, the bridge published {published}")
     return problems
 
 
