@@ -115,25 +115,28 @@ class Container:
         if recorder is None:
             return
         if finished and bridge is not None:
-            self._wait_for_ticks(recorder, ticks=int(bridge.sim.k))  # type: ignore[attr-defined]
+            self._wait_for_ticks(recorder, ticks=int(bridge.sim.k),  # type: ignore[attr-defined]
+                                 published=dict(bridge.published))  # type: ignore[attr-defined]
         self._quiesce(recorder)
 
-    def _wait_for_ticks(self, recorder: Node, *, ticks: int) -> None:
-        """Spin until `recorder` holds `ticks` messages of every per-tick topic of the hosted graph."""
+    def _wait_for_ticks(self, recorder: Node, *, ticks: int, published: dict[str, int] | None = None) -> None:
+        """Spin until `recorder` holds `ticks` messages of every per-tick topic of the hosted graph (of a topic in
+        `published`, the bridge's count: fewer in real time)."""
         controller = (Controller.COMPUTED_TORQUE if "computed_torque_controller" in self.nodes
                       else Controller.DECENTRALIZED)
         realtime = self.nodes["bridge"].cfg.mode.value == "realtime"  # type: ignore[attr-defined]
         expected = per_tick_topics(controller, realtime=realtime)
+        want = {t: (published or {}).get(t, ticks) for t in expected}
         deadline = time.monotonic() + DRAIN_TIMEOUT_S
         while not self.signals.stop.done() and time.monotonic() < deadline:
             counts = recorder.counts  # type: ignore[attr-defined]
-            if all(counts.get(t, 0) >= ticks for t in expected):
+            if all(counts.get(t, 0) >= want[t] for t in expected):
                 return
             self.executor.spin_until_future_complete(self.signals.stop, timeout_sec=0.01)
         counts = recorder.counts  # type: ignore[attr-defined]
-        short = {t: counts.get(t, 0) for t in expected if counts.get(t, 0) < ticks}
+        short = {t: f"{counts.get(t, 0)} of {want[t]}" for t in expected if counts.get(t, 0) < want[t]}
         if short:
-            recorder.get_logger().warning(f"the bag misses ticks of {short} (expected {ticks} each)")
+            recorder.get_logger().warning(f"the bag misses messages of {short}")
 
     def _quiesce(self, recorder: Node) -> None:
         """Spin until `recorder` takes nothing new for QUIET_S (at most QUIESCE_TIMEOUT_S, or until a second

@@ -44,14 +44,18 @@ Parameters (read at start, read-only):
   wall time (4.3 MB in an hour-long unsplit run). 300 s of sim keeps it under about 1 MB down to
   0.35x real time. rosbag2's default is 0.
 - ``diagnostics_period`` (double, [s] wall, 0.05 .. 60, default 1.0).
-- ``queue_depth`` (int, [messages], 1 .. 100000, default 1000): history depth of each
-  subscription, so that bursts are not dropped while a callback runs.
+- ``queue_depth`` (int, [messages], 1 .. 100000, default 10000): history depth of each
+  subscription (keep-last), so that bursts are not dropped while a callback runs: a reader's
+  history overwrites samples not yet taken, so this bounds how far the recorder may fall behind
+  (10 s of a 1 kHz topic; the writers' own depth, 500, only holds samples not yet acknowledged,
+  which DDS does on receipt, not when the recorder takes them). A loss is counted by ``mm run``.
 - ``compression`` (string: zstd, lz4, none; default zstd): chunk compression.
 - ``exit_at_run_end`` (bool, default false): end by itself at the end of the run, for a launch: once
   the bridge's last ``/diagnostics`` report (``finished``) has arrived and the bag holds its ``ticks``
   messages of every per-tick topic recorded (:data:`mm_bringup.graph.PER_TICK_TOPICS` and the desired
-  velocity, those with at least one message), or :data:`RUN_END_DRAIN_S` of wall time after that
-  report, the bag is finalized and the process exits 0.
+  velocity, those with at least one message; in real time, where a late tick publishes the newest
+  state only, the report's ``published.<topic>`` messages of the bridge's topics), or
+  :data:`RUN_END_DRAIN_S` of wall time after that report, the bag is finalized and the process exits 0.
 - ``use_sim_time`` defaults to true for this node.
 """
 
@@ -87,6 +91,8 @@ COMPRESSIONS = ("zstd", "lz4", "none")
 RUN_END_DRAIN_S = 10.0
 #: The node whose last /diagnostics report (key ``finished``) ends the run, and that report's tick count key.
 BRIDGE, FINISHED, TICKS = "bridge", "finished", "ticks"
+#: Key prefix, in that report, of the messages the bridge published per topic.
+PUBLISHED = "published."
 
 
 def topic_parameter(topic: Topic) -> str:
@@ -142,7 +148,7 @@ class RecorderConfig:
     max_bagfile_duration: float = 300.0
     max_bagfile_size: int = 0
     diagnostics_period: float = 1.0
-    queue_depth: int = 1000
+    queue_depth: int = 10_000
     compression: str = "zstd"
     exit_at_run_end: bool = False
 
@@ -185,6 +191,7 @@ class Recorder(Node):
         #: Completed at the end of the run (exit_at_run_end): the bag holds every tick the bridge reported.
         self.finished: Future = Future()
         self._run_end_ticks: int | None = None
+        self._run_end_want: dict[str, int] = {}
         self._run_end_timer: Any = None
         per_tick = {*PER_TICK_TOPICS, topics.PLATFORM_DESIRED_VELOCITY.name}
         self._per_tick_names = tuple(n for t, n in self.config.topic_names if n and t.name in per_tick)
@@ -308,20 +315,28 @@ class Recorder(Node):
                 for status in deserialize_message(raw, DiagnosticArray).status:
                     values = {kv.key: kv.value for kv in status.values}
                     if status.name == BRIDGE and values.get(FINISHED) == "1" and values.get(TICKS, "").isdigit():
-                        self._on_run_end(int(values[TICKS]))
+                        self._on_run_end(int(values[TICKS]), published={
+                            k[len(PUBLISHED):]: int(v) for k, v in values.items()
+                            if k.startswith(PUBLISHED) and v.isdigit()})
 
         return on_diagnostics
 
-    def _on_run_end(self, ticks: int) -> None:
-        """The bridge has stepped its last tick (`ticks` published): end once the bag holds them all."""
+    def _on_run_end(self, ticks: int, *, published: dict[str, int] | None = None) -> None:
+        """The bridge has stepped its last tick (`ticks`; `published`: messages per topic, fewer than `ticks` in
+        real time, where a late tick publishes the newest state only): end once the bag holds them all."""
         self._run_end_ticks = ticks
+        published = published or {}
+        # Real time (fewer published than ticks): only the bridge's own topics are one message per published tick.
+        lockstep = all(n == ticks for n in published.values())
+        self._run_end_want = {n: published.get(n, ticks if lockstep else 0) for n in self._per_tick_names}
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._run_end_timer = self.create_timer(RUN_END_DRAIN_S, lambda: self._end_run(timed_out=True), clock=wall)
         self._check_run_end()
 
     def _check_run_end(self) -> None:
         counts = self.counts
-        if all(counts.get(n, 0) >= self._run_end_ticks for n in self._per_tick_names if counts.get(n, 0) > 0):
+        want = self._run_end_want
+        if all(counts.get(n, 0) >= want[n] for n in self._per_tick_names if counts.get(n, 0) > 0):
             self._end_run(timed_out=False)
 
     def _end_run(self, *, timed_out: bool) -> None:
@@ -331,9 +346,11 @@ class Recorder(Node):
             self._run_end_timer.cancel()
         if timed_out:
             counts = self.counts
-            short = {n: counts.get(n, 0) for n in self._per_tick_names if 0 < counts.get(n, 0) < self._run_end_ticks}
+            want = self._run_end_want
+            short = {n: f"{counts.get(n, 0)} of {want[n]}" for n in self._per_tick_names
+                     if 0 < counts.get(n, 0) < want[n]}
             self.get_logger().warning(f"the run ended; the bag misses ticks of {short} "
-                                      f"(expected {self._run_end_ticks} each, waited {RUN_END_DRAIN_S} s)")
+                                      f"(waited {RUN_END_DRAIN_S} s)")
         self.finished.set_result(True)
 
     def _write(self, name: str, type_name: str, raw: bytes) -> None:
