@@ -15,7 +15,8 @@ the core count and the git commit):
 - ``analysis``: ``mm analyze`` (:func:`mm_bringup.run.analyse_bag`) on the graph's 500 Hz bag
   [messages/s], figures included, and the bag size; ``analysis:metrics`` and ``analysis:figures``: its
   two paths (bag to metrics.json and report.md; the figures) measured again, each on its own;
-- ``realtime``: the graph in real-time mode: achieved rate, loop jitter p50/p99, missed deadlines (both modes);
+- ``realtime``: the graph in real-time mode: sim over wall time, missed deadlines, stale ticks, jitter
+  p50/p99 (both modes);
 - ``study``: the same study samples (in-process engine, PyBullet) run one after the other in this process
   (``study:bare``), then as Ray tasks on a local Ray with 1 and 2 workers: samples and robot-seconds per
   wall second, Ray's overhead per sample against the bare engine, and the scaling from 1 to 2 workers.
@@ -486,13 +487,30 @@ def bench(options: BenchOptions) -> list[Row]:
                 duration = 1.0 if options.quick else options.realtime_s
                 g = run_graph(rate, duration, out / f"realtime{mode.replace(' ', '-')}-{rate:g}", realtime=True,
                               compose=compose)
-                lp = g.loop
-                add(f"realtime{mode}", rate, lp.get("loop.rate_hz", float("nan")), "Hz achieved",
-                    f"jitter p50 {lp.get('loop.jitter_p50_us', float('nan')):.0f} us, p99 "
-                    f"{lp.get('loop.jitter_p99_us', float('nan')):.0f} us; missed deadlines "
-                    f"{lp.get('loop.missed_deadlines', float('nan')):.0f} of {lp.get('loop.ticks', 0):.0f} "
-                    f"({duration:g} s)" + ("" if not g.failures else f"; FAILED: {g.failures[0].splitlines()[0]}"))
+                add(f"realtime{mode}", rate, *realtime_row(g, duration))
     return rows
+
+
+def realtime_row(g: GraphRun, duration_s: float) -> tuple[float, str, str]:
+    """The ``realtime`` row of a real-time run `g` of `duration_s` sim seconds: (sim over wall time [-], unit,
+    detail: ticks missed and stale, jitter p50/p99 [us] against the due times, published states, bag losses),
+    from the bridge's final /diagnostics (mm_sim.realtime, mm_sim.loop_stats) and the bag's counts."""
+    from mm_bringup.run import bridge_report, losses  # noqa: PLC0415
+
+    bag = g.out / "bag"
+    r = bridge_report(bag)
+    lost = sum(losses(bag, r).values())
+
+    def f(key: str) -> float:
+        return float(r.get(key, "nan"))
+
+    detail = (f"missed deadlines {f('rt.missed_ticks'):.0f}, stale ticks {f('rt.stale_ticks'):.0f} of "
+              f"{f('rt.stepped_ticks'):.0f} stepped; jitter p50 {f('loop.jitter_p50_us'):.0f} us, p99 "
+              f"{f('loop.jitter_p99_us'):.0f} us; {f('rt.published_ticks'):.0f} states published, "
+              f"{lost} messages lost by the bag ({duration_s:g} s)")
+    if g.failures:
+        detail += f"; FAILED: {g.failures[0].splitlines()[0]}"
+    return f("rt.sim_over_wall"), "sim/wall", detail
 
 
 def format_rows(rows: list[Row]) -> str:
