@@ -266,7 +266,9 @@ def test_realtime_watchdog_trips_when_the_command_stream_stops() -> None:
             return None, None
         return (list(topics.WHEEL_JOINTS), [0.1, 0.1]), (list(topics.ARM_JOINTS), hold_arm(js))
 
-    run = Run(ctl, params={**BASE, "plant": "model", "hardware": "ideal", "mode": "realtime", "duration_s": 0.6,
+    # PyBullet, which computes faster than real time: a real-time plant that cannot keep up steps up to 50 ms of
+    # sim per wake-up with one held command (mm_sim.realtime), which no PD loop survives.
+    run = Run(ctl, params={**BASE, "plant": "pybullet", "hardware": "ideal", "mode": "realtime", "duration_s": 0.6,
                            "watchdog_timeout_s": 0.05})
     assert run.returncode == 0, run.output
     assert run.counter("watchdog_trips") > 0
