@@ -410,10 +410,15 @@ def _execute(run: PreparedRun, domain: int) -> RunResult:
     if run.options.realtime:  # the plant does not wait for the recorder: a loss is reported, counted, not hidden
         warnings.extend(f"the bag lost {n} of {report[PUBLISHED + t]} messages on {t} (the recorder fell behind)"
                         for t, n in lost.items() if n)
+    rt = realtime_figures(report)
+    if run.options.realtime and rt.get("sim_over_wall", 1.0) < REALTIME_BEHIND:
+        warnings.append(f"sim time fell behind the wall clock: sim/wall {rt['sim_over_wall']:.3f}; computing the plant "
+                        f"took {rt.get('step_wall_s', float('nan')):.1f} s of {rt.get('wall_s', 0.0):.1f} s "
+                        "wall (a CPU too slow for it in real time)")
     if result.metrics is not None:
         result.metrics["lost"] = lost
         if run.options.realtime:
-            result.metrics["realtime"] = realtime_figures(report)
+            result.metrics["realtime"] = rt
         analysis.write_metrics(result.metrics, run.out / "metrics.json")
     return result
 
@@ -430,6 +435,8 @@ def _death_grace_s(run: PreparedRun) -> float:
 
 #: Key prefix of the bridge's final /diagnostics report: messages it published per topic.
 PUBLISHED = "published."
+#: Sim over wall time below which `mm run --realtime` warns that the plant could not be computed in real time.
+REALTIME_BEHIND = 0.95
 
 
 def bridge_report(bag_dir: Path) -> dict[str, str]:
@@ -464,7 +471,7 @@ def realtime_figures(report: Mapping[str, str]) -> dict[str, float]:
     wall time, ticks stepped, published, missed, stale, and the jitter p50/p99 [us] against the due times."""
     keys = {"sim_over_wall": "rt.sim_over_wall", "sim_s": "rt.sim_s", "wall_s": "rt.wall_s",
             "stepped_ticks": "rt.stepped_ticks", "published_ticks": "rt.published_ticks",
-            "missed_deadlines": "rt.missed_ticks", "stale_ticks": "rt.stale_ticks",
+            "missed_deadlines": "rt.missed_ticks", "stale_ticks": "rt.stale_ticks", "step_wall_s": "rt.step_wall_s",
             "jitter_p50_us": "loop.jitter_p50_us", "jitter_p99_us": "loop.jitter_p99_us"}
     return {name: float(report[key]) for name, key in keys.items() if key in report}
 
