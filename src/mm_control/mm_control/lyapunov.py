@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from mm_description.arm_modes import arm_mode_rates as _mode_rates
 from mm_description.dynamics import ModelTerms
 from numpy.typing import NDArray
 
@@ -95,8 +96,7 @@ def arm_mode_rates(terms: ModelTerms, gains: ArmGains) -> Array:
     the servos' 4e-3 kg m^2 of reflected inertia; M22 = diag(I1, I2, I3) of Table I alone would give
     1600-1900 1/s.
     """
-    eig = np.linalg.eigvals(np.linalg.solve(terms.M22, gains.K_dr))
-    return np.sort(eig.real)
+    return _mode_rates(terms.M22, gains.K_dr)
 
 
 def min_control_rate(mode_rates: Array, *, rate_period_product: float = 1.0) -> float:

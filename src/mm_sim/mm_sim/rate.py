@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.linalg import expm
 
-from mm_description.dynamics import Model
+from mm_description.arm_modes import arm_inertias, arm_mode_rates
 from mm_description.errors import ConfigError
 from mm_description.params import RobotParams
 
@@ -41,13 +41,8 @@ def arm_mode_rate(params: RobotParams, *, armature: bool, K_dr: Sequence[float] 
     K = np.asarray(K_dr, dtype=float)
     if K.shape != (3,) or not np.isfinite(K).all() or (K <= 0.0).any():
         raise ConfigError("K_dr", list(K_dr), "three finite values > 0")
-    model = Model(params, armature=armature)
-    worst = 0.0
-    for q2 in np.linspace(-math.pi / 2.0, 0.8 * math.pi, grid):
-        for q3 in np.linspace(-0.8 * math.pi, 0.8 * math.pi, grid):
-            M22 = model.terms(np.array([0.0, 0.0, 0.0, 0.0, q2, q3]), np.zeros(6)).M22
-            worst = max(worst, float(np.linalg.eigvals(np.linalg.solve(M22, np.diag(K))).real.max()))
-    return worst
+    return max(0.0, *(float(arm_mode_rates(M22, np.diag(K))[-1])
+                      for M22 in arm_inertias(params, armature=armature, grid=grid)))
 
 
 def control_rate_warning(control_rate_hz: float, params: RobotParams, *, armature: bool,
@@ -85,20 +80,17 @@ def sampled_arm_radius(control_rate_hz: float, params: RobotParams, *, armature:
     """
     K = np.diag(np.asarray(K_dr, dtype=float))
     dt = 1.0 / float(control_rate_hz)
-    model = Model(params, armature=armature)
     worst = 0.0
-    for q2 in np.linspace(-math.pi / 2.0, 0.8 * math.pi, grid):
-        for q3 in np.linspace(-0.8 * math.pi, 0.8 * math.pi, grid):
-            M22 = model.terms(np.array([0.0, 0.0, 0.0, 0.0, q2, q3]), np.zeros(6)).M22
-            Minv = np.linalg.inv(M22)
-            if damping > 0.0:
-                F = Minv @ (damping * np.eye(3))
-                A = expm(-F * dt)
-                G = np.linalg.solve(F, np.eye(3) - A) @ Minv @ K
-            else:
-                A, G = np.eye(3), dt * Minv @ K
-            companion = np.block([[A, -G], [np.eye(3), np.zeros((3, 3))]])
-            worst = max(worst, float(np.abs(np.linalg.eigvals(companion)).max()))
+    for M22 in arm_inertias(params, armature=armature, grid=grid):
+        Minv = np.linalg.inv(M22)
+        if damping > 0.0:
+            F = Minv @ (damping * np.eye(3))
+            A = expm(-F * dt)
+            G = np.linalg.solve(F, np.eye(3) - A) @ Minv @ K
+        else:
+            A, G = np.eye(3), dt * Minv @ K
+        companion = np.block([[A, -G], [np.eye(3), np.zeros((3, 3))]])
+        worst = max(worst, float(np.abs(np.linalg.eigvals(companion)).max()))
     return worst
 
 
