@@ -3,19 +3,20 @@
 Every ``*_from_msg`` function returns plain numbers/arrays or raises :class:`MessageError` (a
 ValueError) saying what is wrong: a non-finite value, a wrong length, unknown/missing joint names,
 a wrong frame, a wrong point count. The nodes count and log those and never let them reach the maths.
-Stamps are integer nanoseconds of sim time.
+Stamps are integer nanoseconds of sim time (conversions: :mod:`mm_description.nodes.stamps`, re-exported
+here).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Duration, Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PointStamped, Quaternion, Transform, Twist
 from mm_description.errors import MmError
+from mm_description.nodes.stamps import ns_to_s, ns_to_stamp, set_stamp, stamp_to_ns  # noqa: F401 (re-exported)
 from mm_description.topics import PLATFORM_JOINT
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
@@ -30,24 +31,6 @@ Array = NDArray[np.float64]
 
 class MessageError(MmError, ValueError):
     """A received message is malformed or carries a non-finite value."""
-
-
-# ---------------------------------------------------------------------------------------- time
-
-
-def stamp_to_ns(stamp: Time) -> int:
-    """A builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def ns_to_stamp(ns: int) -> Time:
-    """Integer nanoseconds as a builtin_interfaces/Time."""
-    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
-
-
-def ns_to_s(ns: int) -> float:
-    """Nanoseconds as seconds."""
-    return ns * 1e-9
 
 
 # ------------------------------------------------------------------------------------ helpers
@@ -191,8 +174,7 @@ def desired_velocity_from_msg(msg: MultiDOFJointTrajectory) -> tuple[Array, Arra
 
 
 def _set_stamp(msg: object, stamp_ns: int) -> None:
-    stamp = msg.header.stamp  # type: ignore[attr-defined]
-    stamp.sec, stamp.nanosec = int(stamp_ns // 1_000_000_000), int(stamp_ns % 1_000_000_000)
+    set_stamp(msg.header.stamp, stamp_ns)  # type: ignore[attr-defined]
 
 
 def _multidof_msg(frame_id: str) -> MultiDOFJointTrajectory:
@@ -316,18 +298,3 @@ def fill_effort(msg: JointState, effort: Array, stamp_ns: int) -> JointState:
 def effort_to_msg(names: Sequence[str], effort: Array, stamp_ns: int) -> JointState:
     """A new effort command message (:func:`fill_effort`)."""
     return fill_effort(effort_msg(names), effort, stamp_ns)
-
-
-def diagnostics_to_msg(*, name: str, level: bytes, message: str, values: Mapping[str, object],
-                       stamp_ns: int) -> DiagnosticArray:
-    """A DiagnosticArray with one status `name` (`level`: DiagnosticStatus.OK/WARN/ERROR) whose values are the
-    given counters and monitors (floats with 9 significant digits)."""
-    def fmt(v: object) -> str:
-        return f"{v:.9g}" if isinstance(v, float) else str(v)
-
-    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id="",
-                              values=[KeyValue(key=k, value=fmt(v)) for k, v in values.items()])
-    msg = DiagnosticArray()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.status = [status]
-    return msg

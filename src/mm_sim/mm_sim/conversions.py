@@ -1,6 +1,7 @@
 """Messages <-> arrays for the bridge (the only mm_sim module besides nodes/ that imports ROS messages).
 
-Layouts: :mod:`mm_description.topics`. Every outgoing stamp is the sim time t_k of the tick.
+Layouts: :mod:`mm_description.topics`. Every outgoing stamp is the sim time t_k of the tick (stamps and
+/diagnostics: :mod:`mm_description.nodes`).
 The fill_* functions write into a preallocated message (cheap per tick); parse_effort validates an
 incoming command and raises :class:`CommandRejected` with the reason.
 """
@@ -12,7 +13,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
@@ -32,16 +32,6 @@ class CommandRejected(MmError, ValueError):
     def __init__(self, reason: str, detail: str) -> None:
         self.reason = reason
         super().__init__(f"{reason}: {detail}")
-
-
-def time_msg(t_ns: int) -> Time:
-    """builtin_interfaces/Time of `t_ns` [ns]."""
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
-
-
-def stamp_ns(stamp: Time) -> int:
-    """Nanoseconds of a builtin_interfaces/Time."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def joint_state(frame_id: str = "") -> JointState:
@@ -120,15 +110,3 @@ def parse_effort(msg: JointState, names: Sequence[str]) -> Array:
     if got == list(names):
         return values
     return values[[got.index(n) for n in names]]
-
-
-def diagnostics(stamp: Time, node_name: str, counters: dict[str, int | float], *, level_ok: bool,
-                message: str) -> DiagnosticArray:
-    """One DiagnosticStatus named after the node, with the counters as key/values."""
-    status = DiagnosticStatus(level=DiagnosticStatus.OK if level_ok else DiagnosticStatus.WARN, name=node_name,
-                              message=message, hardware_id="mm_sim")
-    status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(counters.items())]
-    out = DiagnosticArray()
-    out.header.stamp = stamp
-    out.status = [status]
-    return out

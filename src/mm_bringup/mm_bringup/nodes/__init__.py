@@ -1,7 +1,8 @@
 """rclpy shells of mm_bringup (``recorder``, ``replay``) and the two helpers they share.
 
 The helpers turn a ``pkg/msg/Type`` string into its generated message class and a
-:class:`mm_bringup.bag.QosProfile` into an rclpy ``QoSProfile``.
+:class:`mm_bringup.bag.QosProfile` (a bag's offered QoS) into an rclpy ``QoSProfile``; a topic of the
+contract gets its QoS from :func:`mm_description.nodes.qos.contract_qos`.
 """
 
 from __future__ import annotations

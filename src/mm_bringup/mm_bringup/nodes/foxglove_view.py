@@ -44,10 +44,11 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from mm_bringup.bag import QosProfile, message_definition
-from mm_bringup.nodes import message_class, rclpy_qos
+from mm_bringup.bag import message_definition
+from mm_bringup.nodes import message_class
 from mm_description import topics
 from mm_description.errors import ConfigError
+from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.process import run_node
 
 NODE_NAME = "foxglove_view"
@@ -119,7 +120,7 @@ class FoxgloveView(Node):
             raise ConfigError("port", port, f"a TCP port free on {host} ({exc})") from exc
         for topic in topics.ALL:
             self.create_subscription(message_class(topic.type), topic.name, self._forwarder(topic),
-                                     rclpy_qos(QosProfile.from_topic(topic)), raw=True)
+                                     contract_qos(topic), raw=True)
         self.get_logger().info(f"serving {len(self._channels)} topics on ws://{host}:{self._server.port} "
                                "(Foxglove: Open connection > Foxglove WebSocket)")
 

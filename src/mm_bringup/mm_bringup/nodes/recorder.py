@@ -68,7 +68,6 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rclpy.task import Future
@@ -79,7 +78,8 @@ from mm_bringup.graph import PER_TICK_TOPICS
 from mm_bringup.nodes import message_class
 from mm_description import topics
 from mm_description.errors import ConfigError
-from mm_description.topics import Durability, Topic
+from mm_description.nodes.qos import contract_qos
+from mm_description.topics import Topic
 
 NODE_NAME = "recorder"
 COMPRESSIONS = ("zstd", "lz4", "none")
@@ -201,16 +201,7 @@ class Recorder(Node):
             if not name:
                 continue
             self._writer.add_topic(name, topic.type, offered_qos_profiles=[QosProfile.from_topic(topic)])
-            qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST,
-                depth=max(topic.depth, self.config.queue_depth),
-                reliability=ReliabilityPolicy.RELIABLE,
-                durability=(
-                    DurabilityPolicy.TRANSIENT_LOCAL
-                    if topic.durability is Durability.TRANSIENT_LOCAL
-                    else DurabilityPolicy.VOLATILE
-                ),
-            )
+            qos = contract_qos(topic, depth=max(topic.depth, self.config.queue_depth))
             if topic is topics.CLOCK:
                 callback = self._make_clock_callback(name, topic.type)
             elif topic is topics.DIAGNOSTICS and self.config.exit_at_run_end:
@@ -224,7 +215,7 @@ class Recorder(Node):
         self._diagnostics = self.create_publisher(
             DiagnosticArray,
             diagnostics_name or topics.DIAGNOSTICS.name,
-            QoSProfile(depth=topics.DIAGNOSTICS.depth, reliability=ReliabilityPolicy.RELIABLE),
+            contract_qos(topics.DIAGNOSTICS),
         )
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(self.config.flush_period, self._on_flush_timer, clock=wall)

@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
-from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -45,6 +44,8 @@ from mm_bringup.bag import BagInfo, QosProfile, bag_info, parse_offered_qos, rea
 from mm_bringup.nodes import message_class, rclpy_qos
 from mm_description import topics
 from mm_description.errors import ConfigError, MmError
+from mm_description.nodes.qos import contract_qos
+from mm_description.nodes.stamps import ns_to_stamp
 
 NODE_NAME = "replay"
 
@@ -106,10 +107,6 @@ def parse_args(argv: Sequence[str]) -> ReplayOptions:
     )
 
 
-def _time_msg(ns: int) -> Time:
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
 class Replayer(Node):
     """The ``replay`` node: one publisher per replayed topic, plus ``/clock``."""
 
@@ -132,7 +129,7 @@ class Replayer(Node):
                 message_class(topic.type), name, rclpy_qos(profiles[0], min_depth=10)
             )
         self._clock_pub = (
-            self.create_publisher(Clock, topics.CLOCK.name, rclpy_qos(QosProfile.from_topic(topics.CLOCK)))
+            self.create_publisher(Clock, topics.CLOCK.name, contract_qos(topics.CLOCK))
             if options.clock
             else None
         )
@@ -179,7 +176,7 @@ class Replayer(Node):
             if not self.context.ok():
                 break
             if self._clock_pub is not None and (last_clock is None or message.log_time_ns > last_clock):
-                self._clock_pub.publish(Clock(clock=_time_msg(message.log_time_ns)))
+                self._clock_pub.publish(Clock(clock=ns_to_stamp(message.log_time_ns)))
                 last_clock = message.log_time_ns
             self._topic_publishers[message.topic].publish(message.data)
             count += 1

@@ -16,10 +16,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 
 from mm_bringup.nodes import message_class
 from mm_description import topics as T
+from mm_description.nodes.qos import contract_qos as topic_qos
 
 #: Upper bound to wait for a message [s]: a failure, never a timing assertion.
 TIMEOUT_S = 30.0
@@ -36,11 +37,7 @@ Topics = Mapping[str, "type | str"] | Iterable[str]
 def contract_qos(topic: str) -> QoSProfile:
     """The QoS mm_description.topics gives `topic` (reliable, keep-last depth, its durability); a topic outside
     the contract gets the per-tick topics' (volatile, depth 500)."""
-    spec = _CONTRACT.get(topic, T.JOINT_STATES)  # a per-tick topic's QoS for a remapped one
-    durability = (DurabilityPolicy.TRANSIENT_LOCAL if spec.durability is T.Durability.TRANSIENT_LOCAL
-                  else DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=durability)
+    return topic_qos(_CONTRACT.get(topic, T.JOINT_STATES))  # a per-tick topic's QoS for a remapped one
 
 
 def _typed(items: Topics) -> dict[str, type]:

@@ -15,6 +15,7 @@ import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.nodes.process import run_node
+from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -23,11 +24,12 @@ from mm_control import conversions as conv
 from mm_control.arm import ArmController
 from mm_control.gains import ARM_NODE, ArmGains
 from mm_control.lyapunov import V1, V2, V3
-from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
-from mm_control.nodes.platform_controller import (
+from mm_control.nodes.common import (
     ARM_REF,
     JOINTS,
     ODOM,
+    TICK_ERRORS,
+    SyncedNode,
     declare_robot_interface,
     robot_state,
     subscribe_state,
@@ -57,7 +59,7 @@ class ArmControllerNode(SyncedNode):
         self.subscribe_input(DESIRED_VELOCITY, MultiDOFJointTrajectory, "desired_velocity_topic",
                              topics.PLATFORM_DESIRED_VELOCITY, conv.desired_velocity_from_msg)
         self.effort_pub = self.create_publisher(
-            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
+            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), contract_qos(topics.ARM_EFFORT))
         self.effort_msg = conv.effort_msg(self.arm_joints)  # filled at every tick
         self.get_logger().info(f"ready: K={np.diag(self.law.arm.K).tolist()}, "
                                f"K_dr={np.diag(self.law.arm.K_dr).tolist()}, armature={armature}")

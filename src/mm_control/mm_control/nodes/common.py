@@ -1,13 +1,13 @@
-"""What every mm_control node shares: QoS from the contract, parameters with descriptors, live gains,
-rejection counters with throttled logs, /diagnostics.
+"""What every mm_control node shares: parameters with descriptors, live gains, rejection counters with
+throttled logs, /diagnostics, and the controllers' robot interface (frames, joints, /odom and /joint_states).
+
+QoS, stamps, the /diagnostics builder and the throttled log come from :mod:`mm_description.nodes`.
 
 Their ``main()`` is :func:`mm_description.nodes.process.run_node`."""
 
 from __future__ import annotations
 
 import json
-import math
-import time
 from abc import ABCMeta, abstractmethod
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -16,16 +16,21 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mm_description import topics
 from mm_description.errors import ConfigError
+from mm_description.nodes.diagnostics import ThrottledLog, diagnostics_msg
+from mm_description.nodes.qos import contract_qos
+from mm_description.nodes.stamps import ns_to_s, stamp_to_ns
 from mm_description.sync import StampSync
+from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from sensor_msgs.msg import JointState
 
-from mm_control.conversions import MessageError, diagnostics_to_msg, ns_to_s, stamp_to_ns
+from mm_control import conversions as conv
+from mm_control.conversions import MessageError
 from mm_control.gains import GAIN_NAMES, SCHEMA, check_gain, node_parameters
 
 #: Seconds between two log lines about rejected messages of one topic (and about failed ticks).
@@ -43,12 +48,8 @@ MATCH_CHECK_PERIOD_S = 0.05
 MAX_FUTURE_NS = 1_000_000_000
 
 
-def qos(topic: topics.Topic) -> QoSProfile:
-    """The QoS the contract (mm_description.topics) gives `topic`: reliable, keep-last `depth`."""
-    durability = (DurabilityPolicy.TRANSIENT_LOCAL if topic.durability is topics.Durability.TRANSIENT_LOCAL
-                  else DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=topic.depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=durability)
+#: The controllers' input names of /odom, /joint_states, /mm/reference/platform and /mm/reference/arm.
+ODOM, JOINTS, PLATFORM_REF, ARM_REF = "odom", "joint_states", "platform_reference", "arm_reference"
 
 
 class MmNode(Node):
@@ -68,14 +69,15 @@ class MmNode(Node):
         if "use_sim_time" not in getattr(self, "_parameter_overrides", {}):
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.rejected: Counter[str] = Counter()
-        self._reject_logged_at: dict[str, float] = {}  # topic -> time.monotonic() of its last rejection log
+        self._reject_log = ThrottledLog(self.get_logger().warning, REJECT_LOG_PERIOD_S)  # per topic
         self.counters: Counter[str] = Counter()
         # The last tick's monitor values (Lyapunov, errors) for /diagnostics, computed only when reported.
         self.monitors: Callable[[], dict[str, object]] = dict
         self.diagnostics_period = self.declare_int(
             "diagnostics_period", 50, "ticks between two /diagnostics messages [ticks], >= 1", lower=1, upper=1_000_000)
         self.diagnostics_pub = self.create_publisher(
-            DiagnosticArray, self.declare_topic("diagnostics_topic", topics.DIAGNOSTICS), qos(topics.DIAGNOSTICS))
+            DiagnosticArray, self.declare_topic("diagnostics_topic", topics.DIAGNOSTICS),
+            contract_qos(topics.DIAGNOSTICS))
         self.last_stamp_ns = 0
         self._published_since_idle_check = False
         #: (topic name, subscription) of every input, for the matched-writer counts in /diagnostics.
@@ -135,7 +137,7 @@ class MmNode(Node):
 
     def subscribe(self, msg_type: type, name: str, callback: Callable[[Any], None], topic: topics.Topic) -> None:
         """Subscribe `callback` to `name` with `topic`'s contract QoS; its matched writers are reported."""
-        self.inputs.append((name, self.create_subscription(msg_type, name, callback, qos(topic))))
+        self.inputs.append((name, self.create_subscription(msg_type, name, callback, contract_qos(topic))))
 
     # -- live gains ------------------------------------------------------------------------------------
 
@@ -206,10 +208,7 @@ class MmNode(Node):
         """Count a rejected message of `topic` and log it, at most once every REJECT_LOG_PERIOD_S per topic
         (rclpy's ``throttle_duration_sec`` throttles per call site: one topic would hide the others)."""
         self.rejected[topic] += 1
-        now = time.monotonic()
-        if now - self._reject_logged_at.get(topic, -math.inf) >= REJECT_LOG_PERIOD_S:
-            self._reject_logged_at[topic] = now
-            self.get_logger().warning(f"rejected a message on {topic} ({self.rejected[topic]} so far): {reason}")
+        self._reject_log(topic, f"rejected a message on {topic} ({self.rejected[topic]} so far): {reason}")
 
     def diagnostic_values(self) -> dict[str, object]:
         """Counters every node reports: rejected (total and per topic) and the node's own counters."""
@@ -255,8 +254,8 @@ class MmNode(Node):
             values.update(extra)
         if level is None:
             level = DiagnosticStatus.WARN if values["rejected"] else DiagnosticStatus.OK
-        self.diagnostics_pub.publish(diagnostics_to_msg(name=self.get_name(), level=level, message=message,
-                                                        values=values, stamp_ns=stamp_ns))
+        self.diagnostics_pub.publish(diagnostics_msg(name=self.get_name(), level=level, message=message,
+                                                     values=values, stamp_ns=stamp_ns))
 
 
     def idle_message(self) -> str:
@@ -346,3 +345,30 @@ class SyncedNode(MmNode, metaclass=ABCMeta):
 
     def diagnostic_values(self) -> dict[str, object]:
         return super().diagnostic_values() | {"dropped": self.sync.dropped}
+
+
+def declare_robot_interface(node: SyncedNode) -> tuple[str, str, list[str], list[str], bool]:
+    """odom_frame, base_frame, arm_joints, wheel_joints and armature parameters shared by the controllers."""
+    odom_frame = node.declare_string("odom_frame", topics.ODOM_FRAME, "frame_id expected on /odom (REP-105)")
+    base_frame = node.declare_string("base_frame", topics.BASE_FRAME, "child_frame_id expected on /odom")
+    arm = node.declare_string_array("arm_joints", topics.ARM_JOINTS, "arm joint names q1, q2, q3, in this order")
+    wheels = node.declare_string_array("wheel_joints", topics.WHEEL_JOINTS, "wheel joint names right, left")
+    armature = node.declare_bool("armature", True, "the controller's model includes the actuators' reflected "
+                                 "inertia (servo 4e-3 kg m^2, wheel motor 4.75e-4 kg m^2)")
+    return odom_frame, base_frame, arm, wheels, armature
+
+
+def subscribe_state(node: SyncedNode, odom_frame: str, base_frame: str, arm: list[str], wheels: list[str]) -> None:
+    """The /odom and /joint_states inputs of a controller (names ODOM, JOINTS)."""
+    node.subscribe_input(ODOM, Odometry, "odom_topic", topics.ODOM,
+                         lambda m: conv.odometry_from_msg(m, frame_id=odom_frame, child_frame_id=base_frame))
+    node.subscribe_input(JOINTS, JointState, "joint_states_topic", topics.JOINT_STATES,
+                         lambda m: conv.joint_state_from_msg(m, arm_joints=arm, wheel_joints=wheels))
+
+
+def robot_state(inputs: dict[str, object]) -> tuple[np.ndarray, np.ndarray]:
+    """q = [x, y, phi, q1, q2, q3] [m, rad] and nu = [v, w, q1_dot, q2_dot, q3_dot] [m/s, rad/s] of a tick's
+    /odom and /joint_states inputs (names ODOM, JOINTS)."""
+    q_v, V = inputs[ODOM]  # type: ignore[misc]
+    q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
+    return np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot])

@@ -15,6 +15,7 @@ from typing import Any
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.nodes.process import run_node
+from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -22,12 +23,13 @@ from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from mm_control import conversions as conv
 from mm_control.computed_torque import ComputedTorqueController
 from mm_control.gains import COMPUTED_TORQUE_NODE, ComputedTorqueGains
-from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
-from mm_control.nodes.platform_controller import (
+from mm_control.nodes.common import (
     ARM_REF,
     JOINTS,
     ODOM,
     PLATFORM_REF,
+    TICK_ERRORS,
+    SyncedNode,
     declare_robot_interface,
     robot_state,
     subscribe_state,
@@ -59,9 +61,10 @@ class ComputedTorqueControllerNode(SyncedNode):
         self.subscribe_input(ARM_REF, JointTrajectory, "arm_reference_topic", topics.REFERENCE_ARM,
                              lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
         self.wheel_pub = self.create_publisher(
-            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
+            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT),
+            contract_qos(topics.WHEEL_EFFORT))
         self.arm_pub = self.create_publisher(
-            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), qos(topics.ARM_EFFORT))
+            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), contract_qos(topics.ARM_EFFORT))
         self.wheel_msg, self.arm_msg = conv.effort_msg(self.wheel_joints), conv.effort_msg(self.arm_joints)
         zeta = ", ".join(f"{z:.3g}" for z in self.law.gains.damping_ratios)
         self.get_logger().info(f"ready: damping ratios Kd / (2 sqrt(Kp)) = [{zeta}], armature={armature}")

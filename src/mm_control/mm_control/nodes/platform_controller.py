@@ -15,20 +15,27 @@ import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.nodes.process import run_node
+from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
-from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 
 from mm_control import conversions as conv
 from mm_control.gains import PLATFORM_NODE, ArmGains, KinematicGains, PlatformGains
 from mm_control.lyapunov import V1, V2, V3, W
-from mm_control.nodes.common import TICK_ERRORS, SyncedNode, qos
+from mm_control.nodes.common import (
+    ARM_REF,
+    JOINTS,
+    ODOM,
+    PLATFORM_REF,
+    TICK_ERRORS,
+    SyncedNode,
+    declare_robot_interface,
+    robot_state,
+    subscribe_state,
+)
 from mm_control.platform import PlatformController
 from mm_control.trajectory import ArmReference, PlatformReference
-
-ODOM, JOINTS, PLATFORM_REF, ARM_REF = "odom", "joint_states", "platform_reference", "arm_reference"
-
 
 def platform_law(model: Model, gains: dict[str, Any]) -> PlatformController:
     """The platform law on `model` with the gain parameters `gains` (kx, k1, k2, K_dv, K), each validated by the
@@ -38,33 +45,6 @@ def platform_law(model: Model, gains: dict[str, Any]) -> PlatformController:
         platform=PlatformGains(K_dv=gains["K_dv"], source="parameter"),
         # eq. 25 needs K but not K_dr; the identity stands in for K_dr and is never used here.
         arm=ArmGains(K=gains["K"], K_dr=np.eye(3), source="parameter"))
-
-
-def declare_robot_interface(node: SyncedNode) -> tuple[str, str, list[str], list[str], bool]:
-    """odom_frame, base_frame, arm_joints, wheel_joints and armature parameters shared by the controllers."""
-    odom_frame = node.declare_string("odom_frame", topics.ODOM_FRAME, "frame_id expected on /odom (REP-105)")
-    base_frame = node.declare_string("base_frame", topics.BASE_FRAME, "child_frame_id expected on /odom")
-    arm = node.declare_string_array("arm_joints", topics.ARM_JOINTS, "arm joint names q1, q2, q3, in this order")
-    wheels = node.declare_string_array("wheel_joints", topics.WHEEL_JOINTS, "wheel joint names right, left")
-    armature = node.declare_bool("armature", True, "the controller's model includes the actuators' reflected "
-                                 "inertia (servo 4e-3 kg m^2, wheel motor 4.75e-4 kg m^2)")
-    return odom_frame, base_frame, arm, wheels, armature
-
-
-def subscribe_state(node: SyncedNode, odom_frame: str, base_frame: str, arm: list[str], wheels: list[str]) -> None:
-    """The /odom and /joint_states inputs of a controller (names ODOM, JOINTS)."""
-    node.subscribe_input(ODOM, Odometry, "odom_topic", topics.ODOM,
-                         lambda m: conv.odometry_from_msg(m, frame_id=odom_frame, child_frame_id=base_frame))
-    node.subscribe_input(JOINTS, JointState, "joint_states_topic", topics.JOINT_STATES,
-                         lambda m: conv.joint_state_from_msg(m, arm_joints=arm, wheel_joints=wheels))
-
-
-def robot_state(inputs: dict[str, object]) -> tuple[np.ndarray, np.ndarray]:
-    """q = [x, y, phi, q1, q2, q3] [m, rad] and nu = [v, w, q1_dot, q2_dot, q3_dot] [m/s, rad/s] of a tick's
-    /odom and /joint_states inputs (names ODOM, JOINTS)."""
-    q_v, V = inputs[ODOM]  # type: ignore[misc]
-    q_r, q_r_dot = inputs[JOINTS]  # type: ignore[misc]
-    return np.concatenate([q_v, q_r]), np.concatenate([V, q_r_dot])
 
 
 class PlatformControllerNode(SyncedNode):
@@ -83,9 +63,10 @@ class PlatformControllerNode(SyncedNode):
                              lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
         self.velocity_pub = self.create_publisher(
             MultiDOFJointTrajectory, self.declare_topic("desired_velocity_topic", topics.PLATFORM_DESIRED_VELOCITY),
-            qos(topics.PLATFORM_DESIRED_VELOCITY))
+            contract_qos(topics.PLATFORM_DESIRED_VELOCITY))
         self.effort_pub = self.create_publisher(
-            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), qos(topics.WHEEL_EFFORT))
+            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT),
+            contract_qos(topics.WHEEL_EFFORT))
         self.velocity_msg = conv.desired_velocity_msg(frame_id=self.base_frame)  # filled at every tick
         self.effort_msg = conv.effort_msg(self.wheel_joints)
         kinematic = self.law.kinematic

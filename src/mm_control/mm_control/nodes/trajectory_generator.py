@@ -13,13 +13,14 @@ import numpy as np
 from mm_description import topics
 from mm_description.errors import UnreachableError
 from mm_description.nodes.process import run_node
+from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from geometry_msgs.msg import PointStamped
 
 from mm_control import conversions as conv
-from mm_control.nodes.common import MAX_FUTURE_NS, MmNode, qos
+from mm_control.nodes.common import MAX_FUTURE_NS, MmNode
 from mm_control.trajectory import load_trajectory
 
 NODE = "trajectory_generator"
@@ -39,12 +40,13 @@ class TrajectoryGeneratorNode(MmNode):
         self.clock_topic = self.declare_topic("clock_topic", topics.CLOCK)
         self.platform_pub = self.create_publisher(
             MultiDOFJointTrajectory, self.declare_topic("platform_reference_topic", topics.REFERENCE_PLATFORM),
-            qos(topics.REFERENCE_PLATFORM))
+            contract_qos(topics.REFERENCE_PLATFORM))
         self.arm_pub = self.create_publisher(
-            JointTrajectory, self.declare_topic("arm_reference_topic", topics.REFERENCE_ARM), qos(topics.REFERENCE_ARM))
+            JointTrajectory, self.declare_topic("arm_reference_topic", topics.REFERENCE_ARM),
+            contract_qos(topics.REFERENCE_ARM))
         self.ee_pub = self.create_publisher(
             PointStamped, self.declare_topic("end_effector_topic", topics.REFERENCE_END_EFFECTOR),
-            qos(topics.REFERENCE_END_EFFECTOR))
+            contract_qos(topics.REFERENCE_END_EFFECTOR))
         self.platform_msg = conv.platform_reference_msg(frame_id=self.odom_frame)  # filled at every tick
         self.arm_msg = conv.arm_reference_msg(arm_joints=self.arm_joints)
         self.ee_msg = conv.end_effector_msg(frame_id=self.odom_frame)

@@ -14,19 +14,22 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from mm_description import topics
+from mm_description.nodes.diagnostics import ThrottledLog, diagnostics_msg
 from mm_description.nodes.process import run_node
+from mm_description.nodes.qos import contract_qos as qos
+from mm_description.nodes.stamps import ns_to_stamp, stamp_to_ns
 from mm_description.sync import StampSync
 from mm_description.urdf import generate_urdf
 from mm_sim import conversions as conv
@@ -88,18 +91,13 @@ class Bridge(Node):
         self.sim.reset(np.array(cfg.q0))
         self._dt_ns = round(1e9 / cfg.control_rate_hz)
 
-        def qos(t: topics.Topic) -> QoSProfile:
-            durability = (DurabilityPolicy.TRANSIENT_LOCAL if t.durability is topics.Durability.TRANSIENT_LOCAL
-                          else DurabilityPolicy.VOLATILE)
-            return QoSProfile(depth=t.depth, reliability=ReliabilityPolicy.RELIABLE, durability=durability)
-
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK.name, qos(topics.CLOCK))
         self.pub_joints = self.create_publisher(JointState, cfg.joint_states_topic, qos(topics.JOINT_STATES))
         self.pub_odom = self.create_publisher(conv.Odometry, cfg.odom_topic, qos(topics.ODOM))
         self.pub_truth = self.create_publisher(conv.Odometry, cfg.ground_truth_topic, qos(topics.GROUND_TRUTH_ODOM))
         self.pub_truth_joints = self.create_publisher(JointState, cfg.ground_truth_joint_states_topic,
                                                       qos(topics.GROUND_TRUTH_JOINT_STATES))
-        self.pub_diag = self.create_publisher(conv.DiagnosticArray, cfg.diagnostics_topic, qos(topics.DIAGNOSTICS))
+        self.pub_diag = self.create_publisher(DiagnosticArray, cfg.diagnostics_topic, qos(topics.DIAGNOSTICS))
         if cfg.publish_robot_description:
             self.pub_urdf = self.create_publisher(String, cfg.robot_description_topic, qos(topics.ROBOT_DESCRIPTION))
             self.pub_urdf.publish(String(data=generate_urdf(self.hw.robot)))
@@ -118,7 +116,8 @@ class Bridge(Node):
         self.counters: dict[str, int] = {"rejected": 0, "lockstep_timeouts": 0, "missed_ticks": 0}
         for side in (WHEEL, ARM):
             self.counters[f"rejected.{self._topic_of[side]}"] = 0
-        self._last_log: dict[str, float] = {}  # key -> time.monotonic() of its last throttled log line
+        #: Warnings throttled per key (a topic; lockstep timeouts): one busy topic never hides another.
+        self._throttled_log = ThrottledLog(self.get_logger().warning, LOG_PERIOD_S)
         self.done = False
         #: Completed by _finish: ends main()'s spin.
         self.finished: Future = Future()
@@ -135,8 +134,7 @@ class Bridge(Node):
         self._matches: dict[str, dict[str, str]] = {}
         if cfg.wait_for_graph:
             self._status_sub = self.create_subscription(
-                conv.DiagnosticArray, cfg.diagnostics_topic, self._on_status,
-                QoSProfile(depth=topics.DIAGNOSTICS.depth, reliability=ReliabilityPolicy.RELIABLE))
+                DiagnosticArray, cfg.diagnostics_topic, self._on_status, qos(topics.DIAGNOSTICS))
         self._start_timer = self.create_timer(0.02, self._try_start, clock=steady)
         self._watch_timer = None
         self._rt_timer = None
@@ -156,7 +154,7 @@ class Bridge(Node):
                                                  and self.pub_truth_joints.get_subscription_count() > 0))
                 and all(self._node_matched(node) for node in self._awaited | set(self._matches)))
 
-    def _on_status(self, msg: conv.DiagnosticArray) -> None:
+    def _on_status(self, msg: DiagnosticArray) -> None:
         prefix = topics.MATCHED_PUBLISHERS
         for status in msg.status:
             matches = {kv.key[len(prefix):]: kv.value for kv in status.values if kv.key.startswith(prefix)}
@@ -201,7 +199,7 @@ class Bridge(Node):
         self.loop_stats.tick(time.monotonic())
         ob = self.sim.observe()
         t_ns = ob.k * self._dt_ns
-        stamp = conv.time_msg(t_ns)
+        stamp = ns_to_stamp(t_ns)
         self.pub_clock.publish(ClockMsg(clock=stamp))
         self.pub_joints.publish(conv.fill_joint_state(self._msg_joints, stamp, ob.measurement, ob.tau_applied))
         m = ob.measurement
@@ -229,7 +227,7 @@ class Bridge(Node):
         # The state at t_end is not published: every tick that was published got its commands, so
         # each per-tick topic of the run holds exactly duration_ticks messages.
         self._waiting = False
-        self._publish_diagnostics(conv.time_msg(self.sim.k * self._dt_ns), final=True)
+        self._publish_diagnostics(ns_to_stamp(self.sim.k * self._dt_ns), final=True)
         # Reliable delivery of the last messages before the process exits (bounded wait).
         for pub in (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_truth_joints,
                     self.pub_diag):
@@ -241,7 +239,7 @@ class Bridge(Node):
         if not self._waiting or self.done or time.monotonic() < self._deadline:
             return
         self.counters["lockstep_timeouts"] += 1
-        self._log_throttled("lockstep timeout", f"lockstep timeout at t = {self._tick_ns * 1e-9:.3f} s: "
+        self._throttled_log("lockstep timeout", f"lockstep timeout at t = {self._tick_ns * 1e-9:.3f} s: "
                             f"missing {sorted({WHEEL, ARM} - set(self._current))}; zero torque")
         self._advance(self._current.get(WHEEL), self._current.get(ARM))
 
@@ -271,20 +269,12 @@ class Bridge(Node):
         self.counters[f"rejected.{self._topic_of[side]}"] += 1
         key = f"rejected.{reason}"
         self.counters[key] = self.counters.get(key, 0) + 1
-        self._log_throttled(self._topic_of[side], f"rejected command on {self._topic_of[side]}: {text}")
-
-    def _log_throttled(self, key: str, text: str) -> None:
-        """Log `text` unless a line of the same `key` (a topic; lockstep timeouts) was logged in the last
-        LOG_PERIOD_S: one busy topic never hides another."""
-        now = time.monotonic()
-        if now - self._last_log.get(key, -LOG_PERIOD_S) >= LOG_PERIOD_S:
-            self._last_log[key] = now
-            self.get_logger().warning(text)
+        self._throttled_log(self._topic_of[side], f"rejected command on {self._topic_of[side]}: {text}")
 
     def _on_effort(self, side: str, msg: JointState) -> None:
         try:
             effort = conv.parse_effort(msg, self._names[side])
-            t_ns = conv.stamp_ns(msg.header.stamp)
+            t_ns = stamp_to_ns(msg.header.stamp)
         except conv.CommandRejected as err:
             self._reject(side, err.reason, str(err))
             return
@@ -318,8 +308,10 @@ class Bridge(Node):
         if final:  # `finished` marks the last report (a launch's recorder ends on it, with `ticks`)
             counters.update(self.loop_stats.summary(missed=self.counters["missed_ticks"]), finished=1)
         bad = counters["rejected"] + counters["lockstep_timeouts"] + counters["watchdog_trips"]
-        self.pub_diag.publish(conv.diagnostics(stamp, self.get_name(), counters, level_ok=bad == 0,
-                                               message="ok" if bad == 0 else "commands rejected or missing"))
+        self.pub_diag.publish(diagnostics_msg(
+            name=self.get_name(), level=DiagnosticStatus.OK if bad == 0 else DiagnosticStatus.WARN,
+            message="ok" if bad == 0 else "commands rejected or missing", values=dict(sorted(counters.items())),
+            stamp_ns=stamp_to_ns(stamp), hardware_id="mm_sim", float_digits=None))
 
     def destroy_node(self) -> None:
         self.sim.close()
