@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,3 +70,46 @@ def test_the_study_engine_loads_no_ros() -> None:
             f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({sorted(ROS_MODULES)!r})))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert done.stdout.strip() == "[]", done.stdout
+
+
+#: Node executables that host other nodes, so a node's ``main`` may run in them (the recorder runs as a
+#: container of itself), as every node runs through mm_description.nodes.process.
+HOSTS = {"mm_bringup.nodes.container"}
+
+
+def _node_executables() -> dict[str, str]:
+    """{module: console script} of every node executable (setup.py ``console_scripts`` under */nodes/)."""
+    scripts: dict[str, str] = {}
+    for setup in (ROOT / "src").glob("*/setup.py"):
+        for script, module in re.findall(r"[\"'](\w+)\s*=\s*([\w.]+):\w+[\"']", setup.read_text(encoding="utf-8")):
+            if ".nodes." in module:
+                scripts[module] = script
+    return scripts
+
+
+def _module_imports(path: Path) -> set[str]:
+    """Every dotted name `path` imports: ``import a.b`` -> a.b; ``from a import b`` -> a and a.b."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+            names.update(f"{node.module}.{a.name}" for a in node.names)
+    return names
+
+
+def test_no_node_imports_another_node_executable() -> None:
+    """A node executable's module is imported by no other module under */nodes/: what nodes share lives in the
+    helper modules (mm_description.nodes.*, mm_control.nodes.common, mm_bringup.nodes), not in a node."""
+    executables = _node_executables()
+    assert {"mm_control.nodes.platform_controller", "mm_sim.nodes.bridge"} <= set(executables)
+    offenders = {}
+    for p in _sources():
+        if "nodes" not in p.relative_to(ROOT / "src").parts:
+            continue
+        module = ".".join(p.relative_to(ROOT / "src").parts[1:]).removesuffix(".py").removesuffix(".__init__")
+        imported = sorted(m for m in _module_imports(p) & (set(executables) - HOSTS) if m != module)
+        if imported:
+            offenders[str(p.relative_to(ROOT))] = imported
+    assert not offenders, f"node shells that import another node's module: {offenders}"
