@@ -63,7 +63,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, NamedTuple
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -78,7 +78,9 @@ from mm_bringup.graph import PER_TICK_TOPICS
 from mm_bringup.nodes import message_class
 from mm_description import topics
 from mm_description.errors import ConfigError
+from mm_description.nodes.diagnostics import diagnostics_msg
 from mm_description.nodes.qos import contract_qos
+from mm_description.nodes.stamps import stamp_to_ns
 from mm_description.topics import Topic
 
 NODE_NAME = "recorder"
@@ -287,7 +289,7 @@ class Recorder(Node):
     def _make_clock_callback(self, name: str, type_name: str) -> Callable[[bytes], None]:
         def on_clock(raw: bytes) -> None:
             stamp = deserialize_message(raw, ClockMsg).clock
-            self._clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            self._clock_ns = stamp_to_ns(stamp)
             self._write(name, type_name, raw)
 
         return on_clock
@@ -355,29 +357,16 @@ class Recorder(Node):
     def _on_diagnostics_timer(self) -> None:
         if self._writer is None:
             return
-        counts = self._writer.counts
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.ERROR if self._failure else DiagnosticStatus.OK,
-            name=NODE_NAME,
+        values: dict[str, object] = dict(self._writer.counts)
+        values.update({f"{topics.MATCHED_PUBLISHERS}{name}": subscription.get_publisher_count()
+                       for name, subscription in self._raw_subscriptions})
+        values.update(messages_total=self._writer.message_count, messages_flushed=self._writer.flushed_message_count,
+                      log_time_ns=self._clock_ns, files=len(self._writer.files), output=self._writer.path)
+        self._diagnostics.publish(diagnostics_msg(
+            name=NODE_NAME, level=DiagnosticStatus.ERROR if self._failure else DiagnosticStatus.OK,
             message=(f"recording stopped: {self._failure}" if self._failure
                      else f"{self._writer.message_count} messages recorded"),
-            hardware_id="",
-            values=[KeyValue(key=topic, value=str(count)) for topic, count in counts.items()]
-            + [
-                KeyValue(key=f"{topics.MATCHED_PUBLISHERS}{name}", value=str(subscription.get_publisher_count()))
-                for name, subscription in self._raw_subscriptions
-            ]
-            + [
-                KeyValue(key="messages_total", value=str(self._writer.message_count)),
-                KeyValue(key="messages_flushed", value=str(self._writer.flushed_message_count)),
-                KeyValue(key="log_time_ns", value=str(self._clock_ns)),
-                KeyValue(key="files", value=str(len(self._writer.files))),
-                KeyValue(key="output", value=str(self._writer.path)),
-            ],
-        )
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diagnostics.publish(array)
+            values=values, stamp_ns=self.get_clock().now().nanoseconds))
 
     # ------------------------------------------------------------------ shutdown
 
