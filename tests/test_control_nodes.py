@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import os
-import random
 import subprocess
 from collections.abc import Iterator
 

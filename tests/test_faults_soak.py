@@ -26,7 +26,6 @@ from __future__ import annotations
 import os
 import statistics
 import threading
-import time
 from collections import defaultdict
 from pathlib import Path
 

@@ -24,7 +24,7 @@ from launch.launch_description_sources import get_launch_description_from_python
 
 from mm_bringup.bag import bag_info  # noqa: E402
 from mm_bringup.graph import Controller, node_names  # noqa: E402
-from mm_bringup.launch_args import CONTROLLERS, PLANTS, trajectory_names  # noqa: E402
+from mm_bringup.launch_args import CONTROLLERS, PLANTS, REPLACEABLE, trajectory_names  # noqa: E402
 from mm_bringup.run import check_counts  # noqa: E402
 from mm_sim.config import PRESET_NAMES  # noqa: E402
 
@@ -109,6 +109,7 @@ def test_the_help_of_every_argument_lists_its_allowed_values() -> None:
                           ("trajectory", trajectory_names()), ("record", ("true", "false"))):
         assert all(value in arguments[name] for value in allowed), (name, arguments[name])
     assert "paper_no_coulomb" in arguments["hardware"]
+    assert all(node in arguments["without"] for node in REPLACEABLE) and "65535" in arguments["foxglove"]
 
 
 def test_the_launch_ends_with_the_run_and_its_bag_finalized(ros_domain: int, tmp_path: Path) -> None:
@@ -155,6 +156,8 @@ def test_a_recorder_that_cannot_record_fails_the_launch(ros_domain: int, tmp_pat
     ("controller:=pid", "allowed: decentralized | computed_torque"),
     ("hardware:=papr", "allowed: " + " | ".join(PRESET_NAMES)),
     ("seed:=x", "allowed: an integer in [0, 2147483647]"),
+    ("without:=bridge", "allowed: one of platform_controller, arm_controller"),
+    ("foxglove:=70000", "allowed: a TCP port in [1, 65535]"),
 ])
 def test_a_bad_argument_fails_the_launch_before_any_node_starts(argument: str, allowed: str, ros_domain: int,
                                                                  tmp_path: Path) -> None:

@@ -115,7 +115,7 @@ def end_effector_jacobian(q: Array, params: RobotParams) -> Array:
 
     Multiply by blockdiag(S, I3) for the Jacobian with respect to the admissible velocities [V, q_r_dot].
     """
-    x, y, phi = float(q[0]), float(q[1]), float(q[2])
+    phi = float(q[2])  # the Jacobian does not depend on x, y
     q1, q2, q3 = float(q[3]), float(q[4]), float(q[5])
     L2, L3 = params.L2, params.L3
     rho = L2 * math.cos(q2) + L3 * math.cos(q2 + q3)

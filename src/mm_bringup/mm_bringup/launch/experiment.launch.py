@@ -46,6 +46,10 @@ ARGUMENTS = {
     "record": (DEFAULTS["record"], "start the MCAP recorder: true | false"),
     "bag": (DEFAULTS["bag"], "output directory of the recorder, a rosbag2 directory that must not exist "
                              "or be empty; '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
+    "without": (DEFAULTS["without"], f"one of our nodes to leave out for yours ({one_of(REPLACEABLE)}); "
+                                     "'' = none (docs/extending.md)"),
+    "foxglove": (DEFAULTS["foxglove"], "serve the run live to Foxglove on ws://127.0.0.1:PORT, a port in "
+                                       "[1, 65535]; 0 = no live view (docs/foxglove.md)"),
 }
 
 
