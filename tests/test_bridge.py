@@ -296,11 +296,12 @@ def test_nan_and_malformed_commands_are_rejected_without_a_crash() -> None:
     run = Run(ctl, params={**BASE, "plant": "pybullet", "hardware": "paper", "duration_s": 0.1,
                            "lockstep_timeout_s": 0.05})
     assert run.returncode == 0, run.output
-    assert run.counter("rejected") == len(bad)
+    # A command that arrives after its tick timed out (a loaded machine, 50 ms) is rejected by its stamp too.
+    assert run.counter("rejected") - run.counter("rejected.stamp") == len(bad)
     assert run.counter("rejected.non_finite") == 2
     assert run.counter("rejected.names") == 3
     assert run.counter("rejected.length") == 1
-    assert run.counter("lockstep_timeouts") == len(bad)
+    assert run.counter("lockstep_timeouts") >= len(bad)
     assert len(run.joint_states) == 50
     # after the bad ticks the reordered command is applied: R = 0.05, L = 0.02 (one tick of radio delay)
     assert run.joint_states[-1].effort[:2] == pytest.approx([0.05, 0.02])

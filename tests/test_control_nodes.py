@@ -221,7 +221,8 @@ def test_computed_torque_controller_publishes_both_library_torques(harness: Peer
     np.testing.assert_allclose(_efforts(h.by_stamp("/ct/wheel_effort")[stamp]), out.tau_v, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(_efforts(h.by_stamp("/ct/joint_effort")[stamp]), out.tau_r, rtol=1e-12, atol=1e-14)
     # /diagnostics comes every 50 ticks or from the node's 1 s idle timer: wait for it.
-    h.spin_until(lambda: "computed_torque_controller" in h.diagnostics, "computed-torque diagnostics")
+    h.spin_until(lambda: "e_x" in h.diagnostics.get("computed_torque_controller", {}),
+                 "computed-torque diagnostics of a tick")
     assert {"e_x", "e_phi", "e_q3", "ticks"} <= set(h.diagnostics["computed_torque_controller"])
 
 

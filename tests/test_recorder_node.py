@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from mm_bringup.testing import start_nodes, stop_nodes  # noqa: E402
 from mm_bringup.bag import BagDamagedError, BagWriter, QosProfile, bag_info, read_messages, recover  # noqa: E402
-from mm_bringup.graph import Controller  # noqa: E402
+from mm_bringup.graph import Controller, per_tick_topics  # noqa: E402
 from mm_bringup.nodes import message_class  # noqa: E402
 from mm_bringup.run import check_counts  # noqa: E402
 from mm_description import topics  # noqa: E402
@@ -497,7 +497,10 @@ def test_with_exit_at_run_end_the_recorder_ends_itself_once_its_bag_holds_every_
         "recorder": [f"output:={bag}", "exit_at_run_end:=true", "diagnostics_period:=0.25"],
         "trajectory_generator": [],
         "computed_torque_controller": [],
-        "bridge": ["plant:=model", "hardware:=ideal", "duration_s:=0.2", "wait_for_recorder:=true"],
+        # As `mm run` and the launch start it: the first tick waits until every per-tick topic has its writer
+        # and the recorder has matched them all.
+        "bridge": ["plant:=model", "hardware:=ideal", "duration_s:=0.2", "wait_for_recorder:=true",
+                   f"wait_for_topics:={list(per_tick_topics(Controller.COMPUTED_TORQUE))}"],
     }, ros_domain, params=())
     try:
         code = procs["recorder"].wait(timeout=120)  # a failure bound: it must end by itself

@@ -172,6 +172,7 @@ def prepare(options: RunOptions) -> PreparedRun:
         "wait_for_graph": True, "wait_for_recorder": True,
         "wait_for_nodes": [n for n in node_names(options.controller, options.without)
                            if n not in ("bridge", "recorder")],
+        "wait_for_topics": list(per_tick_topics(options.controller)),
         "control_rate_hz": rate, "q0": [float(v) for v in q0],
         "K_dr": [float(v) for v in np.diag(gains.arm.K_dr)],
     })

@@ -75,6 +75,9 @@ PARAMETERS: dict[str, Spec] = {
                            "contract's topics are volatile: a reader that matches a writer late misses its "
                            "first messages); any other node that reports them (matched_publishers:<topic>) "
                            "before the first tick is waited for too"),
+    "wait_for_topics": Spec("with wait_for_graph: topics that must each have a publisher in the graph before the "
+                            "first tick, so that the nodes' matched-writer reports (wait_for_nodes) count every "
+                            "writer the run has; `mm run` and the launch name the per-tick topics"),
     "diagnostics_period_ticks": Spec("publish /diagnostics every this many ticks [-]", 1, 1e9),
     "publish_robot_description": Spec("publish the URDF on robot_description_topic (transient local)"),
     "joint_states_topic": Spec("sensor_msgs/JointState out: wheels (encoders) and arm (servos)"),
@@ -109,6 +112,7 @@ class BridgeConfig:
     wait_for_graph: bool = True
     wait_for_recorder: bool = False
     wait_for_nodes: tuple[str, ...] = ()
+    wait_for_topics: tuple[str, ...] = ()
     diagnostics_period_ticks: int = 250
     publish_robot_description: bool = True
     joint_states_topic: str = topics.JOINT_STATES.name
@@ -169,8 +173,9 @@ class BridgeConfig:
         for name in ("q0", "K_dr"):
             if name in kwargs:
                 kwargs[name] = tuple(float(v) for v in kwargs[name])
-        if "wait_for_nodes" in kwargs:
-            kwargs["wait_for_nodes"] = tuple(str(v) for v in kwargs["wait_for_nodes"] or ())
+        for name in ("wait_for_nodes", "wait_for_topics"):
+            if name in kwargs:
+                kwargs[name] = tuple(str(v) for v in kwargs[name] or ())
         unknown = set(kwargs) - set(PARAMETERS)
         if unknown:
             raise ConfigError(sorted(unknown)[0], kwargs[sorted(unknown)[0]], "a bridge parameter")

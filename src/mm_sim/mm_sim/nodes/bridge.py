@@ -71,7 +71,7 @@ class Bridge(Node):
             default = getattr(defaults, name)
             if hasattr(default, "value"):
                 default = default.value
-            if name == "wait_for_nodes":  # an empty list has no ROS type of its own
+            if name in ("wait_for_nodes", "wait_for_topics"):  # an empty list has no ROS type of its own
                 value = self.declare_parameter(name, Parameter.Type.STRING_ARRAY, _descriptor(name, default)).value
                 values[name] = value or ()
                 continue
@@ -158,6 +158,7 @@ class Bridge(Node):
                 and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0
                 and (not c.wait_for_recorder or (self.pub_truth.get_subscription_count() > 0
                                                  and self.pub_truth_joints.get_subscription_count() > 0))
+                and all(self.count_publishers(topic) > 0 for topic in c.wait_for_topics)
                 and all(self._node_matched(node) for node in self._awaited | set(self._matches)))
 
     def _on_status(self, msg: DiagnosticArray) -> None:
