@@ -8,8 +8,9 @@ t_k are in, so exactly one command per state, with the state's stamp.
 Written against ROS message types only (no mm package): topic names and joint names are the experiment's
 contract (docs/graph.md), given here as parameters with the contract's values as defaults; the QoS is ROS's
 default (reliable, volatile). Before the first tick it reports on /diagnostics how many writers each of its
-readers has matched (keys ``matched_publishers:<topic>``): the bridge holds the first tick until every node
-that reports them has matched every writer, so this node does not miss tick 0 on the volatile topics.
+readers has matched (keys ``matched_publishers:<topic>``) and how many readers its writer has matched
+(``matched_subscriptions:<topic>``): the bridge holds the first tick until every node that reports them has
+matched every peer, so no message of tick 0 is lost on the volatile topics.
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ class PdArmController(Node):
         """The start-up handshake: each reader's matched writers on /diagnostics, until the first tick."""
         values = [KeyValue(key=f"matched_publishers:{r.topic_name}", value=str(r.get_publisher_count()))
                   for r in self.readers]
+        values.append(KeyValue(key=f"matched_subscriptions:{self.pub.topic_name}",
+                               value=str(self.pub.get_subscription_count())))
         self.diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(name=self.get_name(), values=values)]))
 
     def on_state(self, msg: JointState) -> None:

@@ -108,6 +108,9 @@ ALL: tuple[Topic, ...] = (
 #: Prefix of the /diagnostics keys in which a node reports, per topic it subscribes, how many writers its
 #: reader has matched (``matched_publishers:/odom`` = "1"). The bridge's first tick waits for them.
 MATCHED_PUBLISHERS = "matched_publishers:"
+#: Prefix of the keys in which a node reports, per topic it publishes, how many readers its writer has matched:
+#: a volatile writer sends nothing to a reader it has not matched yet, even one that has matched the writer.
+MATCHED_SUBSCRIPTIONS = "matched_subscriptions:"
 
 #: Joint names as they appear in the URDF and in every JointState of the graph.
 WHEEL_JOINTS: tuple[str, str] = ("wheel_right_joint", "wheel_left_joint")

@@ -15,7 +15,6 @@ import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.nodes.process import run_node
-from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -58,8 +57,8 @@ class ArmControllerNode(SyncedNode):
                              lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
         self.subscribe_input(DESIRED_VELOCITY, MultiDOFJointTrajectory, "desired_velocity_topic",
                              topics.PLATFORM_DESIRED_VELOCITY, conv.desired_velocity_from_msg)
-        self.effort_pub = self.create_publisher(
-            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), contract_qos(topics.ARM_EFFORT))
+        self.effort_pub = self.advertise(
+            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), topics.ARM_EFFORT)
         self.effort_msg = conv.effort_msg(self.arm_joints)  # filled at every tick
         self.get_logger().info(f"ready: K={np.diag(self.law.arm.K).tolist()}, "
                                f"K_dr={np.diag(self.law.arm.K_dr).tolist()}, armature={armature}")

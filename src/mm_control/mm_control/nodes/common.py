@@ -26,6 +26,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
@@ -82,6 +83,8 @@ class MmNode(Node):
         self._published_since_idle_check = False
         #: (topic name, subscription) of every input, for the matched-writer counts in /diagnostics.
         self.inputs: list[tuple[str, Subscription]] = []
+        #: (topic name, publisher) of every per-tick output, for the matched-reader counts in /diagnostics.
+        self.outputs: list[tuple[str, Publisher]] = []
         self._reported_matches: tuple[int, ...] = ()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Live gains (enable_live_gains): the current values by name, how to build the law from them, the
@@ -138,6 +141,12 @@ class MmNode(Node):
     def subscribe(self, msg_type: type, name: str, callback: Callable[[Any], None], topic: topics.Topic) -> None:
         """Subscribe `callback` to `name` with `topic`'s contract QoS; its matched writers are reported."""
         self.inputs.append((name, self.create_subscription(msg_type, name, callback, contract_qos(topic))))
+
+    def advertise(self, msg_type: type, name: str, topic: topics.Topic) -> Publisher:
+        """A publisher on `name` with `topic`'s contract QoS; its matched readers are reported."""
+        publisher = self.create_publisher(msg_type, name, contract_qos(topic))
+        self.outputs.append((name, publisher))
+        return publisher
 
     # -- live gains ------------------------------------------------------------------------------------
 
@@ -217,6 +226,8 @@ class MmNode(Node):
         values.update(sorted(self.counters.items()))
         values.update(self.monitors())
         values.update({f"{topics.MATCHED_PUBLISHERS}{name}": sub.get_publisher_count() for name, sub in self.inputs})
+        values.update({f"{topics.MATCHED_SUBSCRIPTIONS}{name}": pub.get_subscription_count()
+                       for name, pub in self.outputs})
         return values
 
     def fail_tick(self, stamp_ns: int, exc: Exception) -> None:
@@ -266,7 +277,8 @@ class MmNode(Node):
         if self.counters["ticks"]:
             self._match_timer.cancel()
             return
-        matches = tuple(sub.get_publisher_count() for _, sub in self.inputs)
+        matches = (tuple(sub.get_publisher_count() for _, sub in self.inputs)
+                   + tuple(pub.get_subscription_count() for _, pub in self.outputs))
         if matches != self._reported_matches:
             self._reported_matches = matches
             self.publish_diagnostics(self.last_stamp_ns, message=self.idle_message())

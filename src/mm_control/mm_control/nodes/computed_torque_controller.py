@@ -15,7 +15,6 @@ from typing import Any
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.nodes.process import run_node
-from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -60,11 +59,10 @@ class ComputedTorqueControllerNode(SyncedNode):
                              topics.REFERENCE_PLATFORM, conv.platform_reference_from_msg)
         self.subscribe_input(ARM_REF, JointTrajectory, "arm_reference_topic", topics.REFERENCE_ARM,
                              lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
-        self.wheel_pub = self.create_publisher(
-            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT),
-            contract_qos(topics.WHEEL_EFFORT))
-        self.arm_pub = self.create_publisher(
-            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), contract_qos(topics.ARM_EFFORT))
+        self.wheel_pub = self.advertise(
+            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), topics.WHEEL_EFFORT)
+        self.arm_pub = self.advertise(
+            JointState, self.declare_topic("joint_effort_topic", topics.ARM_EFFORT), topics.ARM_EFFORT)
         self.wheel_msg, self.arm_msg = conv.effort_msg(self.wheel_joints), conv.effort_msg(self.arm_joints)
         zeta = ", ".join(f"{z:.3g}" for z in self.law.gains.damping_ratios)
         self.get_logger().info(f"ready: damping ratios Kd / (2 sqrt(Kp)) = [{zeta}], armature={armature}")

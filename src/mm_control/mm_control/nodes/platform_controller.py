@@ -15,7 +15,6 @@ import numpy as np
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.nodes.process import run_node
-from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -61,12 +60,11 @@ class PlatformControllerNode(SyncedNode):
                              topics.REFERENCE_PLATFORM, conv.platform_reference_from_msg)
         self.subscribe_input(ARM_REF, JointTrajectory, "arm_reference_topic", topics.REFERENCE_ARM,
                              lambda m: conv.arm_reference_from_msg(m, arm_joints=self.arm_joints))
-        self.velocity_pub = self.create_publisher(
+        self.velocity_pub = self.advertise(
             MultiDOFJointTrajectory, self.declare_topic("desired_velocity_topic", topics.PLATFORM_DESIRED_VELOCITY),
-            contract_qos(topics.PLATFORM_DESIRED_VELOCITY))
-        self.effort_pub = self.create_publisher(
-            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT),
-            contract_qos(topics.WHEEL_EFFORT))
+            topics.PLATFORM_DESIRED_VELOCITY)
+        self.effort_pub = self.advertise(
+            JointState, self.declare_topic("wheel_effort_topic", topics.WHEEL_EFFORT), topics.WHEEL_EFFORT)
         self.velocity_msg = conv.desired_velocity_msg(frame_id=self.base_frame)  # filled at every tick
         self.effort_msg = conv.effort_msg(self.wheel_joints)
         kinematic = self.law.kinematic

@@ -13,7 +13,6 @@ import numpy as np
 from mm_description import topics
 from mm_description.errors import UnreachableError
 from mm_description.nodes.process import run_node
-from mm_description.nodes.qos import contract_qos
 from mm_description.nodes.robot_parameters import MODEL, declare_robot
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -38,15 +37,14 @@ class TrajectoryGeneratorNode(MmNode):
         self.arm_joints = self.declare_string_array("arm_joints", topics.ARM_JOINTS, "arm joint names q1, q2, q3")
         self.trajectory = load_trajectory(name, params=declare_robot(self, MODEL))  # ConfigError: reported by run(), exit 2
         self.clock_topic = self.declare_topic("clock_topic", topics.CLOCK)
-        self.platform_pub = self.create_publisher(
+        self.platform_pub = self.advertise(
             MultiDOFJointTrajectory, self.declare_topic("platform_reference_topic", topics.REFERENCE_PLATFORM),
-            contract_qos(topics.REFERENCE_PLATFORM))
-        self.arm_pub = self.create_publisher(
-            JointTrajectory, self.declare_topic("arm_reference_topic", topics.REFERENCE_ARM),
-            contract_qos(topics.REFERENCE_ARM))
-        self.ee_pub = self.create_publisher(
+            topics.REFERENCE_PLATFORM)
+        self.arm_pub = self.advertise(
+            JointTrajectory, self.declare_topic("arm_reference_topic", topics.REFERENCE_ARM), topics.REFERENCE_ARM)
+        self.ee_pub = self.advertise(
             PointStamped, self.declare_topic("end_effector_topic", topics.REFERENCE_END_EFFECTOR),
-            contract_qos(topics.REFERENCE_END_EFFECTOR))
+            topics.REFERENCE_END_EFFECTOR)
         self.platform_msg = conv.platform_reference_msg(frame_id=self.odom_frame)  # filled at every tick
         self.arm_msg = conv.arm_reference_msg(arm_joints=self.arm_joints)
         self.ee_msg = conv.end_effector_msg(frame_id=self.odom_frame)

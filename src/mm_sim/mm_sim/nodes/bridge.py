@@ -132,8 +132,9 @@ class Bridge(Node):
         #: The nodes the first tick waits for (wait_for_nodes, and the recorder with wait_for_recorder), and
         #: with them any node that reports its readers' matched writers before the first tick.
         self._awaited = set(cfg.wait_for_nodes) | ({RECORDER} if cfg.wait_for_recorder else set())
-        #: The matched-publisher count per topic of every node that reports them (its last /diagnostics).
-        self._matches: dict[str, dict[str, str]] = {}
+        #: Per node that reports them (its last /diagnostics): (writer?, topic) -> matched count of its reader
+        #: (matched publishers) or of its writer (matched subscriptions).
+        self._matches: dict[str, dict[tuple[bool, str], str]] = {}
         if cfg.wait_for_graph:
             self._status_sub = self.create_subscription(
                 DiagnosticArray, cfg.diagnostics_topic, self._on_status, qos(topics.DIAGNOSTICS))
@@ -153,33 +154,38 @@ class Bridge(Node):
 
     def _graph_ready(self) -> bool:
         c = self.cfg
+        own_writers = (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_truth_joints)
         return (all(0 < sub.get_publisher_count() >= self.count_publishers(sub.topic_name)
                     for sub in self._effort_subs)
                 and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0
+                and all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name) for pub in own_writers)
                 and (not c.wait_for_recorder or (self.pub_truth.get_subscription_count() > 0
                                                  and self.pub_truth_joints.get_subscription_count() > 0))
                 and all(self.count_publishers(topic) > 0 for topic in c.wait_for_topics)
                 and all(self._node_matched(node) for node in self._awaited | set(self._matches)))
 
     def _on_status(self, msg: DiagnosticArray) -> None:
-        prefix = topics.MATCHED_PUBLISHERS
         for status in msg.status:
-            matches = {kv.key[len(prefix):]: kv.value for kv in status.values if kv.key.startswith(prefix)}
+            matches = {(kv.key.startswith(topics.MATCHED_SUBSCRIPTIONS), kv.key.split(":", 1)[1]): kv.value
+                       for kv in status.values
+                       if kv.key.startswith((topics.MATCHED_PUBLISHERS, topics.MATCHED_SUBSCRIPTIONS))}
             if matches or status.name in self._awaited:
                 self._matches[status.name] = matches
 
     def _node_matched(self, node: str) -> bool:
-        """Whether `node`'s last /diagnostics reports, for every topic it subscribes that has publishers in the
-        graph, a reader matched with all of them. Discovery is asymmetric: a writer that sees a reader does not
-        mean the reader has matched the writer, and a volatile reader misses what was written before
+        """Whether `node`'s last /diagnostics reports, for every topic it subscribes, a reader matched with every
+        publisher of the graph, and for every topic it publishes, a writer matched with every subscriber.
+        Discovery is asymmetric: both sides of a pair must have matched, since a volatile reader misses what was
+        written before it matched, and a volatile writer sends nothing to a reader it has not matched
         (/diagnostics and the URDF, which are not per tick, are not waited for)."""
         matches = self._matches.get(node)
         if matches is None:
             return False
-        for topic, matched in matches.items():
+        for (writer, topic), matched in matches.items():
             if topic in (self.cfg.diagnostics_topic, self.cfg.robot_description_topic):
                 continue
-            if not matched.isdigit() or int(matched) < self.count_publishers(topic):
+            needed = self.count_subscribers(topic) if writer else self.count_publishers(topic)
+            if not matched.isdigit() or int(matched) < needed:
                 return False
         return True
 
