@@ -9,8 +9,8 @@ with ``MM_SOAK_COMPOSE=1``; a 1.2 GB bag in the pytest temporary directory). ``M
 
 Every ``SAMPLE_S`` seconds of wall time a thread reads VmRSS from /proc of every node process of the
 run and of this process (the `mm run` supervisor lives here), while the graph runs: the end of the
-run (the recorder draining what DDS still holds, the bag's finalization) is not sampled; it raised
-the recorder by 3 MB in its last samples, which failed CI once. After a warm-up (the first third of
+run (the recorder draining what DDS still holds, the bag's finalization) is not sampled: it raises
+the recorder's RSS by a few MB that are no leak. After a warm-up (the first third of
 the samples, and at least WARMUP_S of wall time: imports, first allocations, DDS discovery, the
 first MCAP chunks), each process's RSS may grow by at most GROWTH_BOUND_KB over the rest of the run.
 

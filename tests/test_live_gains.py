@@ -30,6 +30,7 @@ from mm_control import conversions as conv
 from mm_control.gains import SCHEMA, PlatformGains, load_gains
 from mm_control.platform import PlatformController
 from mm_control.trajectory import load_trajectory
+from mm_sim import conversions as sim_conv
 
 GAINS = load_gains()
 TRAJ = load_trajectory("paper")
@@ -77,12 +78,7 @@ def _inputs(t: float, seed: int, stamp: int) -> dict[str, Any]:
     ref = TRAJ.reference(t)
     q = np.concatenate([ref.platform.q_v_r, ref.arm.q_r_des]) + rng.normal(0.0, 0.03, 6)
     nu = np.concatenate([ref.platform.V_ref, ref.arm.q_r_des_dot]) + rng.normal(0.0, 0.05, 5)
-    odom = Odometry()
-    odom.header.stamp = conv.ns_to_stamp(stamp)
-    odom.header.frame_id, odom.child_frame_id = topics.ODOM_FRAME, topics.BASE_FRAME
-    odom.pose.pose.position.x, odom.pose.pose.position.y = float(q[0]), float(q[1])
-    odom.pose.pose.orientation = conv.quaternion_from_yaw(float(q[2]))
-    odom.twist.twist.linear.x, odom.twist.twist.angular.z = float(nu[0]), float(nu[1])
+    odom = sim_conv.fill_odometry(sim_conv.odometry(), conv.ns_to_stamp(stamp), q[:3], nu[:2])  # as the bridge does
     joints = JointState()
     joints.header.stamp = conv.ns_to_stamp(stamp)
     joints.name = [*topics.WHEEL_JOINTS, *topics.ARM_JOINTS]

@@ -180,8 +180,11 @@ def prepare(options: RunOptions) -> PreparedRun:
         params["bridge"]["hardware_file"] = str(Path(options.hardware).resolve())
     else:
         params["bridge"]["hardware"] = options.hardware
+    bridge_overrides: set[str] = set()  # bridge parameters set with --param (named so in its errors)
     for text in options.overrides:
         node, name, value = parse_override(text)
+        if node == "bridge":
+            bridge_overrides.add(name)
         if node == options.without:
             raise ConfigError("--param", text, f"a parameter of a node the run starts ({node} is left out: --without)")
         if name.startswith(("model.", "robot.")):  # a nested field of the mapping written above
@@ -190,8 +193,7 @@ def prepare(options: RunOptions) -> PreparedRun:
             if name in GAIN_SCHEMA:  # the check the node applies to the same value (its declared range)
                 check_gain(name, value, source=f"--param {node}.{name}")
             params[node][name] = value
-    _check_bridge(params["bridge"], overridden={parse_override(t)[1] for t in options.overrides
-                                                if t.startswith("bridge.")})
+    _check_bridge(params["bridge"], overridden=bridge_overrides)
     rate = float(params["bridge"]["control_rate_hz"])
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
     out = options.out or Path("runs") / f"{stamp}-{options.controller.value}"
