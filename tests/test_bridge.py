@@ -149,7 +149,8 @@ def _ros_value(value: object) -> str:
     return str(value)
 
 
-BASE = {"q0": Q0, "lockstep_timeout_s": 2.0, "diagnostics_period_ticks": 50}
+#: The bridge at 500 Hz: these tests count its 2 ms ticks (their scripts, stamps and integrations are per 2 ms).
+BASE = {"q0": Q0, "lockstep_timeout_s": 2.0, "diagnostics_period_ticks": 50, "control_rate_hz": 500.0}
 
 
 def test_equal_wheel_torques_drive_straight() -> None:
@@ -233,7 +234,7 @@ def test_model_plant_through_the_bridge_matches_forward_dynamics_integrated_alon
 
 def test_two_lockstep_runs_with_the_same_seed_are_bit_identical(tmp_path: Path) -> None:
     preset = yaml.safe_load((Path(__file__).resolve().parents[1] / "src/mm_sim/mm_sim/presets/paper.yaml").read_text())
-    preset["link"].update(command_loss=0.1, command_jitter_ticks=2, sensor_loss=0.1, sensor_jitter_ticks=1)
+    preset["link"].update(command_loss=0.1, command_jitter_s=0.016, sensor_loss=0.1, sensor_jitter_s=0.008)
     lossy = tmp_path / "lossy.yaml"
     lossy.write_text(yaml.safe_dump(preset))
     params = {**BASE, "plant": "pybullet", "hardware_file": str(lossy), "duration_s": 0.3, "seed": 11}

@@ -24,6 +24,7 @@ from mm_bringup.run import execute
 from mm_bringup.run_config import RunOptions, prepare
 from mm_bringup.testing import bag_payloads
 from mm_description import topics as T
+from mm_sim.bridge_config import BridgeConfig
 
 DURATION_S = 2.0
 
@@ -44,7 +45,7 @@ def test_a_composed_run_records_the_payloads_of_the_process_graph(tmp_path: Path
     composed, separate = _run(tmp_path, "composed", compose=True), _run(tmp_path, "separate", compose=False)
     a, b = bag_payloads(composed), bag_payloads(separate)
     assert set(a) == set(b)
-    ticks = round(DURATION_S * 500)
+    ticks = round(DURATION_S * BridgeConfig.control_rate_hz)
     for topic in sorted(set(a) - {T.DIAGNOSTICS.name, T.ROBOT_DESCRIPTION.name}):
         assert len(a[topic]) == len(b[topic]) == ticks, topic
         first = next((i for i, (x, y) in enumerate(zip(a[topic], b[topic])) if x != y), None)

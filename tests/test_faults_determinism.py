@@ -23,6 +23,7 @@ from mcap.reader import make_reader
 from mm_bringup.run import execute
 from mm_bringup.run_config import RunOptions, prepare
 from mm_description import topics as T
+from mm_sim.bridge_config import BridgeConfig
 
 DURATION_S = 2.0
 EXCLUDED = {T.DIAGNOSTICS.name}
@@ -57,5 +58,5 @@ def test_two_lockstep_runs_with_the_same_seed_record_identical_payloads(tmp_path
         assert len(a[topic]) == len(b[topic]), topic
         first = next((i for i, (x, y) in enumerate(zip(a[topic], b[topic])) if x != y), None)
         assert first is None, f"{topic}: message {first} differs"
-    ticks = round(DURATION_S * 500)
+    ticks = round(DURATION_S * BridgeConfig.control_rate_hz)
     assert len(a[T.GROUND_TRUTH_ODOM.name]) == ticks

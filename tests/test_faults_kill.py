@@ -31,8 +31,9 @@ from mm_bringup.processes import find_executable, run_processes
 from mm_bringup.run import main_run
 from mm_bringup.run_config import RunOptions
 from mm_description import topics as T
+from mm_sim.bridge_config import BridgeConfig
 
-DT_NS = 2_000_000  # 500 Hz
+DT_NS = round(1e9 / BridgeConfig.control_rate_hz)  # one tick at the default rate
 #: A generous bound on the wall time of a killed run (start-up, 1 s of sim at ~0.3x, grace, stop): no hang.
 NO_HANG_S = 150.0
 #: A failure bound [s] on the nodes' stop after their supervisor's death (never a timing assertion).

@@ -40,7 +40,7 @@ from mm_bringup.run_config import RunOptions, prepare
 from mm_control.gains import default_gains_path, load_gains
 
 DURATION_S = 4.0
-LOSS_AND_LATENCY = {"command_loss": 0.2, "sensor_loss": 0.2, "command_latency_ticks": 15}  # 30 ms at 500 Hz
+LOSS_AND_LATENCY = {"command_loss": 0.2, "sensor_loss": 0.2, "command_latency_s": 0.03}
 RETUNED_GAINS = default_gains_path().with_name("gains_latency_30ms.yaml")
 SERVO_TORQUE_LIMIT_NM = 6.0  # MX-64T stall torque (paper preset)
 

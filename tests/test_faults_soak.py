@@ -40,9 +40,9 @@ PARAMS = tuple(os.environ.get("MM_SOAK_PARAMS", "").split())
 SAMPLE_S = 0.5
 #: Sim seconds of warm-up: in the probes of docs/reliability.md ("Soak"), every RSS is at its level by 5 s of sim.
 WARMUP_SIM_S = 10.0
-#: Sim seconds before the end left out: the last periodic report of the bridge comes 0.5 s before its final
-#: one (diagnostics_period_ticks at 500 Hz); after the final one the recorder drains and finalizes.
-END_MARGIN_SIM_S = 1.0
+#: Sim seconds before the end left out: the last periodic report of the bridge comes up to 1 s before its final
+#: one (diagnostics_period_ticks at the default rate); after the final one the recorder drains and finalizes.
+END_MARGIN_SIM_S = 1.5
 #: Samples at least in the window, and how many at each of its ends give its start and end level (4 s of wall).
 MIN_SAMPLES, END_SAMPLES = 16, 8
 #: The stated bound: RSS growth over the window, per process [kB]. Over the CI soak's 29 s of sim it

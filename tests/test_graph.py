@@ -26,9 +26,10 @@ from mm_bringup.processes import run_processes
 from mm_bringup.run import PHASES, analyse_bag, execute, main_run, summarize
 from mm_bringup.run_config import RunOptions, prepare
 from mm_description import topics as T
+from mm_sim.bridge_config import BridgeConfig
 
 DURATION_S = 3.0
-TICKS = int(DURATION_S * 500)
+TICKS = round(DURATION_S * BridgeConfig.control_rate_hz)
 
 
 def _run(tmp: Path, controller: str, **kw: object):  # noqa: ANN202
@@ -97,7 +98,8 @@ def test_an_independent_reader_opens_the_bag(decentralized_run) -> None:  # noqa
         for conn, _t, raw in reader.messages(connections=odom):
             stamps.append(reader.deserialize(raw, conn.msgtype).header.stamp.nanosec)
     assert len(stamps) == TICKS
-    assert stamps[:3] == [0, 2_000_000, 4_000_000]
+    dt_ns = round(1e9 / BridgeConfig.control_rate_hz)
+    assert stamps[:3] == [0, dt_ns, 2 * dt_ns]
 
 
 def test_the_computed_torque_graph_runs_and_records_both_efforts(tmp_path: Path) -> None:

@@ -254,7 +254,7 @@ def test_a_study_folder_moved_elsewhere_is_rerun_and_reported_from_itself(tmp_pa
     files.mkdir()
     (files / "path.yaml").write_bytes(
         (Path(__file__).resolve().parents[1] / "src/mm_control/mm_control/trajectories/paper.yaml").read_bytes())
-    (files / "bench.yaml").write_text("extends: paper_no_coulomb\nlink: {command_latency_ticks: 1}\n")
+    (files / "bench.yaml").write_text("extends: paper_no_coulomb\nlink: {command_latency_s: 0.002}\n")
     study = write_study(tmp_path / "moved.yaml", samples=1, vary={"model.mass_scale": {"uniform": [0.9, 1.1]}},
                         controllers=["decentralized"],
                         base={**TINY["base"], "trajectory": str(files / "path.yaml"),

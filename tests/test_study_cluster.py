@@ -39,7 +39,7 @@ STUDY = {
     "base": {"plant": "model", "duration": 0.4},
     "controllers": ["decentralized", "pd_example"],
     "vary": {"model.mass_scale": {"uniform": [0.9, 1.1]},
-             "hardware.link.command_latency_ticks": {"values": [0, 1, 2]},
+             "hardware.link.command_latency_s": {"values": [0.0, 0.008, 0.016]},
              "hardware.link.sensor_loss": {"values": [0.0, 0.0, 0.05]}},
 }
 

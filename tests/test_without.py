@@ -14,9 +14,10 @@ import pytest
 from mm_bringup.testing import stamp_ns
 from mm_description import topics as T
 from mm_example_controller.pd import pd_torque
+from mm_sim.bridge_config import BridgeConfig
 
 DURATION_S = 1.0
-TICKS = round(DURATION_S * 500)
+TICKS = round(DURATION_S * BridgeConfig.control_rate_hz)
 #: The example node's default gains (its kp and kd parameters).
 KP, KD = [20.0, 20.0, 10.0], [0.5, 0.5, 0.3]
 

@@ -35,7 +35,7 @@ REALTIME_BEHIND = 0.95
 
 #: Share [-] of the periods stepped, for stale commands and for missed deadlines alike, up to which a real-time
 #: run is within budget: lockstep has none of either, and at 5 % the law still answers 19 periods in 20 with
-#: the command computed for their own state, so the run's metrics stay those of the 500 Hz law of the paper.
+#: the command computed for their own state, so the run's metrics stay those of the sampled law it runs.
 BUDGET_SHARE = 0.05
 #: Share [-] above which a real-time run fails: from one period in four on, the loop that ran is a delayed,
 #: slower one, not the paper's (the 500 Hz runs measured here, bench table of docs/performance.md: 88-100 %

@@ -48,12 +48,12 @@ def test_in_process_loop_takes_a_hardware_file_and_a_gains_file(tmp_path) -> Non
     from mm_control.gains import default_gains_path
 
     hardware = tmp_path / "hw.yaml"
-    hardware.write_text("extends: ideal\nlink: {command_latency_ticks: 3}\n", encoding="utf-8")
+    hardware.write_text("extends: ideal\nlink: {command_latency_s: 0.024}\n", encoding="utf-8")
     retuned = default_gains_path().with_name("gains_latency_30ms.yaml")
     loop = InProcessLoop(hardware=str(hardware), gains_file=str(retuned))
     try:
         loop.run(5)
-        assert loop.sim.hardware.link.command_latency_ticks == 3
+        assert loop.sim.hardware.link.command_latency_s == 0.024
         assert list(np.diag(loop.gains["arm_controller"]["K"])) == [12.0, 12.0, 12.0]
     finally:
         loop.close()

@@ -11,13 +11,16 @@ import pytest
 from mm_bringup.study.batch import BatchLoop, Unsupported, run_samples, unsupported
 from mm_bringup.study.engine import SampleConfig, run_sample
 
+#: One control tick at the default rate [s]: the radio's times below are whole ticks of it.
+DT = 1.0 / SampleConfig().control_rate
+
 SAMPLES = [
     SampleConfig(plant="model", duration=0.1, robot={"payload_mass": 0.2, "d": 0.03}, model={"mass_scale": 1.1}),
     SampleConfig(plant="model", duration=0.06, model={"m2": 0.6},
                  gain_overrides={"platform_controller": {"kx": 3.0}}),
     SampleConfig(plant="model", duration=0.1, hardware="ideal", robot={"mass_scale": 0.9}),
-    SampleConfig(plant="model", duration=0.1, hardware_overrides={"link": {"sensor_latency_ticks": 2,
-                                                                           "command_latency_ticks": 3}}),
+    SampleConfig(plant="model", duration=0.1, hardware_overrides={"link": {"sensor_latency_s": 2 * DT,
+                                                                           "command_latency_s": 3 * DT}}),
 ]
 
 
@@ -39,7 +42,7 @@ COMPUTED_TORQUE = [
                  gain_overrides={"computed_torque_controller": {"Kp": [20.0, 15.0, 3.0, 50.0, 105.0, 85.0]}}),
     SampleConfig(plant="model", controller="computed_torque", duration=0.1, hardware="ideal"),
     SampleConfig(plant="model", controller="computed_torque", duration=0.1,
-                 hardware_overrides={"link": {"sensor_latency_ticks": 2, "command_latency_ticks": 3}}),
+                 hardware_overrides={"link": {"sensor_latency_s": 2 * DT, "command_latency_s": 3 * DT}}),
 ]
 
 
@@ -101,13 +104,13 @@ def test_what_the_batch_does_not_run_is_named(monkeypatch: pytest.MonkeyPatch) -
 
 
 def _random_radio(rng: np.random.Generator) -> dict[str, Any]:
-    """A radio of the supported dimensions: latency (the command's up to past the 50-tick watchdog), jitter, loss,
-    send period (the command's up to past the watchdog) on both links."""
-    return {"command_latency_ticks": int(rng.choice([0, 1, 3, 50, 57])),
-            "command_jitter_ticks": int(rng.integers(0, 4)), "command_loss": float(rng.choice([0.0, 0.1, 0.4])),
-            "command_period_ticks": int(rng.choice([1, 2, 3, 60])), "sensor_latency_ticks": int(rng.integers(0, 4)),
-            "sensor_jitter_ticks": int(rng.integers(0, 4)), "sensor_loss": float(rng.choice([0.0, 0.2, 0.5])),
-            "sensor_period_ticks": int(rng.integers(1, 4))}
+    """A radio of the supported dimensions [s]: latency (the command's up to past the 0.1 s watchdog), jitter, loss,
+    send period (the command's up to past the watchdog) on both links, off and on whole ticks."""
+    return {"command_latency_s": float(rng.choice([0.0, DT, 0.7 * DT, 3 * DT, 0.1, 0.114])),
+            "command_jitter_s": float(rng.integers(0, 4) * DT), "command_loss": float(rng.choice([0.0, 0.1, 0.4])),
+            "command_period_s": float(rng.choice([0.0, 2 * DT, 3 * DT, 0.12])),
+            "sensor_latency_s": float(rng.integers(0, 4) * DT), "sensor_jitter_s": float(rng.integers(0, 4) * DT),
+            "sensor_loss": float(rng.choice([0.0, 0.2, 0.5])), "sensor_period_s": float(rng.integers(0, 4) * DT)}
 
 
 @pytest.mark.parametrize("controller", ["decentralized", "computed_torque"])
@@ -119,12 +122,12 @@ def test_batched_metrics_equal_the_scalar_engine_on_random_radios(controller: st
                             hardware=str(rng.choice(["paper", "ideal"])),
                             hardware_overrides={"link": _random_radio(rng)},
                             robot={"mass_scale": float(rng.uniform(0.9, 1.1))}) for _ in range(4)]
-    stale = [{"command_period_ticks": 60, "command_loss": 0.3, "sensor_jitter_ticks": 2, "sensor_loss": 0.3},
-             {"command_latency_ticks": 57, "command_jitter_ticks": 2, "command_loss": 0.1, "sensor_latency_ticks": 1}]
+    stale = [{"command_period_s": 0.12, "command_loss": 0.3, "sensor_jitter_s": 2 * DT, "sensor_loss": 0.3},
+             {"command_latency_s": 0.114, "command_jitter_s": 2 * DT, "command_loss": 0.1, "sensor_latency_s": DT}]
     samples += [SampleConfig(plant="model", controller=controller, duration=0.2, seed=5 + i,
                              hardware_overrides={"link": link}) for i, link in enumerate(stale)]
     assert_batched_equals_scalar(samples)
-    # the last two samples' commands go stale (a send period, a latency past the watchdog's 50 ticks): their
+    # the last two samples' commands go stale (a send period, a latency past the watchdog's 0.1 s): their
     # drivers apply zero, as the scalar ones do
     assert all(m["watchdog_trips"] > 0 for m in run_samples(samples[-2:]))
 
@@ -177,7 +180,7 @@ def test_the_divergence_rules_name_the_first_broken_one_per_sample() -> None:
 def test_the_engines_rows_agree_over_a_short_run_and_the_gap_is_reported_per_second() -> None:
     from mm_bringup.study.batch import engine_gap
 
-    cfg = SampleConfig(plant="model", duration=0.3, hardware="paper", robot={"servo_coulomb": 0.2})
-    gap = engine_gap(cfg, period_s=0.1)
-    assert [t for t, _ in gap] == pytest.approx([0.1, 0.2, 0.3])
+    cfg = SampleConfig(plant="model", duration=30 * DT, hardware="paper", robot={"servo_coulomb": 0.2})
+    gap = engine_gap(cfg, period_s=10 * DT)
+    assert [t for t, _ in gap] == pytest.approx([10 * DT, 20 * DT, 30 * DT])
     assert all(0.0 <= g < 1e-9 for _, g in gap), gap

@@ -31,10 +31,10 @@ def _study(tmp: Path) -> Path:
     files.mkdir()
     shutil.copy(trajectories_dir() / "paper.yaml", files / "traj.yaml")
     shutil.copy(default_gains_path(), files / "gains.yaml")
-    (files / "hw.yaml").write_text("extends: paper_no_coulomb\nlink: {command_latency_ticks: 1}\n")
+    (files / "hw.yaml").write_text("extends: paper_no_coulomb\nlink: {command_latency_s: 0.002}\n")
     doc = {"name": "files", "seed": 2, "samples": 2,
            "base": {"trajectory": str(files / "traj.yaml"), "hardware": str(files / "hw.yaml"),
-                    "gains": str(files / "gains.yaml"), "plant": "model", "duration": 0.02},
+                    "gains": str(files / "gains.yaml"), "plant": "model", "duration": 0.08},
            "controllers": ["decentralized"],
            "vary": {"model.mass_scale": {"uniform": [0.9, 1.1]},
                     "hardware.sensors.servo_counts_per_rev": {"values": [2048, 4096]},

@@ -42,7 +42,7 @@ def test_the_issue_file_parses_as_written() -> None:
     ({"vary": {"model.mass_scale": {"uniform": [1.1, 0.9]}}}, "vary.model.mass_scale.uniform", "low < high"),
     ({"vary": {"model.mass_scale": {"gauss": [1, 0.1]}}}, "vary.model.mass_scale.gauss", "normal"),
     ({"vary": {"model.mass_scale": {"normal": [1.0, -0.1]}}}, "vary.model.mass_scale.normal", "std > 0"),
-    ({"vary": {"hardware.link.latency": {"uniform": [0, 3]}}}, "vary.hardware.link.latency", "command_latency_ticks"),
+    ({"vary": {"hardware.link.latency": {"uniform": [0, 3]}}}, "vary.hardware.link.latency", "command_latency_s"),
     ({"vary": {"gains.platform_controller.kz": {"uniform": [1, 2]}}}, "vary.gains.platform_controller.kz", "kx"),
     ({"vary": {"gains.arm_controller.K[0]": {"uniform": [1, 2]}}}, "vary.gains.arm_controller.K[0]", "gains.all.K"),
     ({"vary": {"gains.smc_arm_controller.eta": {"uniform": [0.1, 0.3]}}}, "vary.gains.smc_arm_controller.eta",
@@ -125,10 +125,10 @@ def test_a_grid_has_the_product_of_its_axes_and_its_end_points() -> None:
 
 
 def test_sampled_values_take_the_type_of_what_they_set() -> None:
-    values = typed_values({"hardware.link.command_latency_ticks": 2.7, "hardware.actuators.coulomb": 0,
-                           "seed": 5.9, "model.d": 0.01})
-    assert values == {"hardware.link.command_latency_ticks": 2, "hardware.actuators.coulomb": False, "seed": 5,
-                      "model.d": 0.01}
+    values = typed_values({"hardware.sensors.wheel_counts_per_rev": 11999.7, "hardware.actuators.coulomb": 0,
+                           "seed": 5.9, "model.d": 0.01, "hardware.link.command_latency_s": 0.003})
+    assert values == {"hardware.sensors.wheel_counts_per_rev": 11999, "hardware.actuators.coulomb": False, "seed": 5,
+                      "model.d": 0.01, "hardware.link.command_latency_s": 0.003}
     spec = parse_study(study(vary={"gains.platform_controller.K_dv[1]": {"uniform": [0.05, 0.1]}}), source="s")
     cfg = sample_config(spec, {"gains.platform_controller.K_dv[1]": 0.07}, "decentralized")
     assert cfg.gain_overrides == {"platform_controller": {"K_dv": [3.9, 0.07]}}

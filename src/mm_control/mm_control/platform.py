@@ -8,7 +8,7 @@ controller's output in eq. 20-32. Here `V_ref` = [v_r, w_r] is the reference (tr
 Frames and units: q_v = [x, y, phi] is the pose of C in `odom` [m, m, rad]; V = [v, w] in `base_link`
 (v the forward speed of the axle midpoint G [m/s], w the yaw rate [rad/s]); torques [N m].
 
-Cost. These laws run at the control rate (500 Hz) in Python, where each numpy call on a 2- or 3-vector costs
+Cost. These laws run at the control rate (125-1000 Hz) in Python, where each numpy call on a 2- or 3-vector costs
 about as much as the arithmetic of a whole law: scalar algebra is in plain floats, matrix-vector products use
 ``ndarray.dot`` (half the call overhead of ``@`` at these sizes), and the per-tick results are plain (not
 frozen) dataclasses, which build in a third of the time; treat them as read-only.

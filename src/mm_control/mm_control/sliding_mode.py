@@ -10,7 +10,7 @@ with `eta` = diag(eta_i) [N m] a bound on what the model does not predict (the s
 N m over the plausible hardware) and `Phi` = diag(Phi_i) [rad/s] the boundary layer's thickness. Inside the layer
 the term is the linear damping (eta / Phi) r; outside it a torque eta_i of the sign of r_i. The gains shipped
 (eta = 0.25 N m, Phi = 0.5 rad/s) cover the whole plausible Coulomb range and keep eta / Phi = 0.5 N m s/rad, a
-loop rate of about 100 1/s at the servos' smallest inertia (0.0048 kg m^2): 0.2 per tick at 500 Hz.
+loop rate of about 100 1/s at the servos' smallest inertia (0.0048 kg m^2): 0.8 per tick at 125 Hz.
 The platform node is the paper's (same node, same gains file sections).
 """
 

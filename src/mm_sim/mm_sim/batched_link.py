@@ -1,16 +1,16 @@
 """The radio of :mod:`mm_sim.link` and the motor drivers' watchdog of :mod:`mm_sim.sim` for N runs at once.
 
-Each run i has its own :class:`~mm_sim.config.LinkConfig` and seed. A run's random numbers do not depend on what
-happens in it (every send draws the same numbers whatever the outcome, :meth:`RadioChannel.draw`), so
-:func:`radio_draws` replays them once, before the run, from the same generator in the same order as
-:class:`mm_sim.sim.Simulator` (sensor, wheels, arm at each tick); the batch then applies them as arrays.
+Each run i has its own :class:`~mm_sim.config.LinkTicks` (its radio at the batch's control rate) and seed. A run's
+random numbers do not depend on what happens in it (every send draws the same numbers whatever the outcome,
+:meth:`RadioChannel.draw`), so :func:`radio_draws` replays them once, before the run, from the same generator in the
+same order as :class:`mm_sim.sim.Simulator` (sensor, wheels, arm at each tick); the batch then applies them as
+arrays.
 
-:class:`BatchRadioChannel` is one direction for the batch: a packet sent at tick s (s a multiple of the period)
-is lost when its uniform is below the loss, else arrives at s + latency + j; the receiver holds the newest
-packet by send tick. :class:`BatchRadio` is the three channels of a run and the motor drivers: a driver whose
-held command arrived `watchdog_ticks` or more ago applies zero and forgets it (a trip), as
-``Simulator._driver`` does. Arrays with the sample on axis 0 (the draw tables: tick on axis 0).
-"""
+:class:`BatchRadioChannel` is one direction for the batch: a packet sent at tick s (s a multiple of the period) is
+lost when its uniform is below the loss, else arrives at s + latency + j; the receiver holds the newest packet by
+send tick. :class:`BatchRadio` is the three channels of a run and the motor drivers: a driver whose held command
+arrived `watchdog_ticks` or more ago applies zero and forgets it (a trip), as ``Simulator._driver`` does. Arrays
+with the sample on axis 0 (the draw tables: tick on axis 0)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_sim.config import LinkConfig
+from mm_sim.config import LinkTicks
 from mm_sim.sim import make_links
 
 Array = NDArray[np.float64]
@@ -28,12 +28,12 @@ Array = NDArray[np.float64]
 CHANNELS = ("sensor", "wheel", "arm")
 
 
-def draws_random_numbers(link: LinkConfig) -> bool:
+def draws_random_numbers(link: LinkTicks) -> bool:
     """Whether a run's outcome depends on its draws (some loss or jitter on either side)."""
     return any(getattr(link, f"{side}_{name}") for side in ("command", "sensor") for name in ("loss", "jitter_ticks"))
 
 
-def radio_draws(link: LinkConfig, seed: int, ticks: int) -> tuple[Array, Array]:
+def radio_draws(link: LinkTicks, seed: int, ticks: int) -> tuple[Array, Array]:
     """The loss uniforms u (ticks, 3) and jitters j (ticks, 3) [ticks] the channels of one :class:`Simulator`
     run seeded `seed` draw in its first `ticks` ticks (columns :data:`CHANNELS`), by the channels themselves
     (:func:`mm_sim.sim.make_links`, :meth:`RadioChannel.draw`) in the order of a tick; u = 1 (never lost) and j = 0
@@ -102,7 +102,7 @@ class BatchRadio:
     """The sensor and command channels of N runs (`links[i]`, `seeds[i]`) over at most `ticks` ticks, and the
     motor drivers with their watchdog of `watchdog_ticks` [ticks] (:class:`mm_sim.sim.Simulator`'s)."""
 
-    def __init__(self, links: Sequence[LinkConfig], seeds: Sequence[int], *, ticks: int, watchdog_ticks: int) -> None:
+    def __init__(self, links: Sequence[LinkTicks], seeds: Sequence[int], *, ticks: int, watchdog_ticks: int) -> None:
         n = len(links)
         self.watchdog_ticks = int(watchdog_ticks)
         u, j = np.ones((ticks, 3, n)), np.zeros((ticks, 3, n), dtype=np.int64)

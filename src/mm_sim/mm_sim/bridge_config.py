@@ -59,7 +59,8 @@ PARAMETERS = Schema("bridge", (
               "hardware preset: paper (Section 5 sensors, motors, radio) or ideal (exact, instantaneous)",
               choices=PRESET_NAMES),
     ParamSpec("hardware_file", S, "", "optional preset YAML file replacing `hardware` ('' = use `hardware`)"),
-    ParamSpec("control_rate_hz", D, 500.0, "control (sensor and command) rate", "Hz", (1.0, 10000.0)),
+    ParamSpec("control_rate_hz", D, 125.0, "control (sensor and command) rate: 125 Hz is one the paper's "
+              "250 kbit/s radio carries", "Hz", (1.0, 10000.0)),
     ParamSpec("physics_rate_hz", D, 0.0, "physics step rate; 0: the plant's own (PyBullet 2000 Hz, the exact "
               "model 500 Hz), raised to a whole multiple of control_rate_hz", "Hz", (0.0, 100000.0),
               allowed_text=_PHYSICS_ALLOWED, check=_physics_rate),
@@ -95,7 +96,7 @@ PARAMETERS = Schema("bridge", (
               "publisher in the graph before the first tick, so that the nodes' matched-writer reports "
               "(wait_for_nodes) count every writer the run has; `mm run` and the launch name the per-tick topics",
               allowed_text=f"topic names: {TOPIC_NAME_TEXT}", check=topic_names_check("wait_for_topics")),
-    ParamSpec("diagnostics_period_ticks", I, 250, "publish /diagnostics every this many ticks", "ticks",
+    ParamSpec("diagnostics_period_ticks", I, 125, "publish /diagnostics every this many ticks (1 s at 125 Hz)", "ticks",
               (1, 10**9)),
     ParamSpec("publish_robot_description", B, True, "publish the URDF on robot_description_topic "
               "(transient local)"),

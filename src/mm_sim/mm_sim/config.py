@@ -8,7 +8,7 @@ A *preset* (``mm_sim/presets/<name>.yaml``) chooses how the actuators, sensors a
   ``robot`` mapping changes them for the simulated robot only (the controllers' model is set apart,
   by ``mm run --model``).
 - :class:`SensorConfig`: encoder and servo resolution, velocity estimation, odometry source.
-- :class:`LinkConfig`: the Zigbee radio, both directions, in whole control ticks.
+- :class:`LinkConfig`: the Zigbee radio, both directions, in seconds (:class:`LinkTicks` at a control rate).
 - :class:`ContactConfig`: ground contact of the PyBullet plant.
 
 Every field is validated on construction; an invalid value raises
@@ -136,14 +136,9 @@ class SensorConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
-class LinkConfig:
-    """The Zigbee radio between the controller PC and the microcontrollers, in control ticks.
-
-    Per direction (``command``: PC -> robot, ``sensor``: robot -> PC): `*_latency_ticks` fixed delay;
-    `*_jitter_ticks` extra delay drawn uniformly from {0, ..., jitter}; `*_loss` probability that a
-    packet is lost [0, 1); `*_period_ticks`: a packet is sent every that many ticks. A receiver
-    holds the newest packet it has received (by send time).
-    """
+class LinkTicks:
+    """A :class:`LinkConfig` at one control rate, in whole control ticks: what the radio channels of
+    :mod:`mm_sim.link` and :mod:`mm_sim.batched_link` run on (:meth:`LinkConfig.in_ticks` makes it)."""
 
     command_latency_ticks: int = 1
     command_jitter_ticks: int = 0
@@ -154,18 +149,51 @@ class LinkConfig:
     sensor_loss: float = 0.0
     sensor_period_ticks: int = 1
 
+
+def ticks_at_least(seconds: float, control_dt: float) -> int:
+    """The whole control ticks that cover `seconds` [s] at the period `control_dt` [s]: rounded up, since a
+    board acts on a tick boundary (a time within 1e-9 of a whole tick counts as that tick)."""
+    return max(0, math.ceil(float(seconds) / float(control_dt) - 1e-9))
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkConfig:
+    """The Zigbee radio between the controller PC and the microcontrollers, in seconds.
+
+    Per direction (``command``: PC -> robot, ``sensor``: robot -> PC): `*_latency_s` fixed delay;
+    `*_jitter_s` the most extra delay, drawn uniformly from the whole ticks up to it; `*_loss` probability
+    that a packet is lost [0, 1); `*_period_s` the shortest interval between two packets (0: one every
+    control tick). A receiver holds the newest packet it has received (by send time). At a control rate
+    each time is rounded up to whole ticks (:meth:`in_ticks`).
+    """
+
+    command_latency_s: float = 0.002
+    command_jitter_s: float = 0.0
+    command_loss: float = 0.0
+    command_period_s: float = 0.0
+    sensor_latency_s: float = 0.0
+    sensor_jitter_s: float = 0.0
+    sensor_loss: float = 0.0
+    sensor_period_s: float = 0.0
+
     def __post_init__(self) -> None:
         for side in ("command", "sensor"):
-            _check_number(f"{side}_latency_ticks", getattr(self, f"{side}_latency_ticks"), lower=0, upper=1000,
-                          integer=True)
-            _check_number(f"{side}_jitter_ticks", getattr(self, f"{side}_jitter_ticks"), lower=0, upper=1000,
-                          integer=True)
-            _check_number(f"{side}_period_ticks", getattr(self, f"{side}_period_ticks"), lower=1, upper=1000,
-                          integer=True)
+            for what in ("latency_s", "jitter_s", "period_s"):
+                _check_number(f"{side}_{what}", getattr(self, f"{side}_{what}"), lower=0.0, upper=10.0)
             loss = getattr(self, f"{side}_loss")
             _check_number(f"{side}_loss", loss, lower=0.0, upper=1.0)
             if float(loss) >= 1.0:
                 raise ConfigError(f"{side}_loss", loss, "[0, 1)")
+
+    def in_ticks(self, control_dt: float) -> LinkTicks:
+        """This radio at the control period `control_dt` [s]: latency, jitter and period rounded up to whole
+        ticks (:func:`ticks_at_least`), a period of at least one tick."""
+        def side(name: str) -> dict[str, Any]:
+            return {f"{name}_latency_ticks": ticks_at_least(getattr(self, f"{name}_latency_s"), control_dt),
+                    f"{name}_jitter_ticks": ticks_at_least(getattr(self, f"{name}_jitter_s"), control_dt),
+                    f"{name}_loss": float(getattr(self, f"{name}_loss")),
+                    f"{name}_period_ticks": max(1, ticks_at_least(getattr(self, f"{name}_period_s"), control_dt))}
+        return LinkTicks(**side("command"), **side("sensor"))
 
 
 @dataclass(frozen=True, kw_only=True)

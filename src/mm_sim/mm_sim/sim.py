@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from mm_description import topics
 from mm_description.errors import ConfigError
-from mm_sim.config import HardwareConfig, LinkConfig
+from mm_sim.config import HardwareConfig, LinkTicks
 from mm_sim.hardware import Measurement, Microcontrollers
 from mm_sim.link import RadioChannel
 from mm_sim.model_plant import ModelPlant
@@ -74,7 +74,7 @@ def make_plant(kind: PlantKind, hardware: HardwareConfig, *, physics_dt: float) 
     return ModelPlant(hardware.robot, hardware.actuators, physics_dt=physics_dt)
 
 
-def make_links(link: LinkConfig, seed: int) -> tuple[RadioChannel[Measurement], RadioChannel[Array],
+def make_links(link: LinkTicks, seed: int) -> tuple[RadioChannel[Measurement], RadioChannel[Array],
                                                     RadioChannel[Array]]:
     """The three channels of one run (sensor, wheel command, arm command) on one generator seeded `seed`, which
     they draw from in the order of a tick: the sensor's send in :meth:`Simulator.observe`, then the wheels' and
@@ -116,7 +116,8 @@ class Simulator:
         self._make_links()
 
     def _make_links(self) -> None:
-        self.sensor_link, self.wheel_link, self.arm_link = make_links(self.hardware.link, self.seed)
+        link = self.hardware.link.in_ticks(self.control_dt)
+        self.sensor_link, self.wheel_link, self.arm_link = make_links(link, self.seed)
 
     def reset(self, q0: Array, nu0: Array | None = None) -> None:
         """Restart at t = 0 from q0 (6,), nu0 (5,) with fresh counters and radio."""

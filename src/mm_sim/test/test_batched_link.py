@@ -8,12 +8,13 @@ from dataclasses import replace
 import numpy as np
 
 from mm_sim.batched_link import BatchRadio, radio_draws
-from mm_sim.config import LinkConfig, load_preset
+from mm_sim.config import LinkConfig, LinkTicks, load_preset
 from mm_sim.plant import Truth
 from mm_sim.sim import Simulator, make_links
 
 TICKS = 300
 WATCHDOG_TICKS = 20
+DT = 0.01  # [s], the control period of these runs
 
 
 class _TickPlant:
@@ -42,14 +43,20 @@ class _TickPlant:
         pass
 
 
+def _in_seconds(link: LinkTicks) -> LinkConfig:
+    """The hardware file's radio [s] that is `link` at the period DT."""
+    return LinkConfig(**{name.replace("_ticks", "_s"): (value * DT if name.endswith("_ticks") else value)
+                         for name, value in vars(link).items()})
+
+
 LINKS = [
-    LinkConfig(),
-    LinkConfig(command_latency_ticks=3, sensor_latency_ticks=2, command_jitter_ticks=4, sensor_jitter_ticks=2,
+    LinkTicks(),
+    LinkTicks(command_latency_ticks=3, sensor_latency_ticks=2, command_jitter_ticks=4, sensor_jitter_ticks=2,
                command_loss=0.3, sensor_loss=0.2),
-    LinkConfig(command_period_ticks=25, sensor_period_ticks=3),  # a command older than the watchdog between two
-    LinkConfig(command_latency_ticks=WATCHDOG_TICKS + 5, command_loss=0.05),  # the start-up trip
-    LinkConfig(command_latency_ticks=WATCHDOG_TICKS, sensor_loss=0.5, sensor_jitter_ticks=5, command_period_ticks=2),
-    LinkConfig(command_loss=0.9, command_jitter_ticks=1),  # long silences: trips and recoveries
+    LinkTicks(command_period_ticks=25, sensor_period_ticks=3),  # a command older than the watchdog between two
+    LinkTicks(command_latency_ticks=WATCHDOG_TICKS + 5, command_loss=0.05),  # the start-up trip
+    LinkTicks(command_latency_ticks=WATCHDOG_TICKS, sensor_loss=0.5, sensor_jitter_ticks=5, command_period_ticks=2),
+    LinkTicks(command_loss=0.9, command_jitter_ticks=1),  # long silences: trips and recoveries
 ]
 SEEDS = [0, 3, 1, 7, 11, 5]
 
@@ -59,8 +66,9 @@ def test_the_batched_radio_is_the_simulators_on_every_run() -> None:
     sims = []
     for link, seed in zip(LINKS, SEEDS):
         plant = _TickPlant()
-        sim = Simulator(plant, replace(hw, link=link), control_dt=0.01, seed=seed,
-                        watchdog_timeout_s=WATCHDOG_TICKS * 0.01)
+        assert _in_seconds(link).in_ticks(DT) == link
+        sim = Simulator(plant, replace(hw, link=_in_seconds(link)), control_dt=DT, seed=seed,
+                        watchdog_timeout_s=WATCHDOG_TICKS * DT)
         sim.reset(np.zeros(6))
         sims.append((sim, plant))
     radio = BatchRadio(LINKS, SEEDS, ticks=TICKS, watchdog_ticks=WATCHDOG_TICKS)
@@ -84,7 +92,7 @@ def test_the_batched_radio_is_the_simulators_on_every_run() -> None:
 
 
 def test_the_draws_are_the_channels_own_in_the_order_of_a_tick() -> None:
-    link = LinkConfig(command_jitter_ticks=2, command_loss=0.1, sensor_period_ticks=2, sensor_jitter_ticks=1)
+    link = LinkTicks(command_jitter_ticks=2, command_loss=0.1, sensor_period_ticks=2, sensor_jitter_ticks=1)
     u, j = radio_draws(link, 4, 10)
     sensor, wheel, arm = make_links(link, 4)
     for k in range(10):

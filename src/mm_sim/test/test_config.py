@@ -17,7 +17,7 @@ def test_paper_preset_is_the_section_5_hardware() -> None:
     assert hw.sensors.servo_counts_per_rev == 4096
     assert hw.sensors.velocity is VelocityEstimate.DIFFERENCING
     assert hw.sensors.odometry is OdometrySource.ENCODERS
-    assert hw.link.command_latency_ticks == 1
+    assert hw.link.command_latency_s == pytest.approx(0.002)  # 1.3 ms on air plus CSMA-CA backoff
     assert hw.actuators.coulomb and hw.actuators.armature and hw.actuators.speed_saturation
     assert PAPER.servo_armature == pytest.approx(4e-3)
 
@@ -27,8 +27,20 @@ def test_ideal_preset_is_exact_and_instantaneous() -> None:
     assert hw.sensors.wheel_counts_per_rev == 0 and hw.sensors.servo_counts_per_rev == 0
     assert hw.sensors.velocity is VelocityEstimate.EXACT and hw.sensors.odometry is OdometrySource.TRUTH
     link = hw.link
-    assert (link.command_latency_ticks, link.sensor_latency_ticks, link.command_loss, link.sensor_loss) == (0, 0, 0, 0)
+    assert (link.command_latency_s, link.sensor_latency_s, link.command_loss, link.sensor_loss) == (0, 0, 0, 0)
     assert not (hw.actuators.coulomb or hw.actuators.viscous or hw.actuators.torque_saturation)
+
+
+def test_the_radio_in_seconds_is_rounded_up_to_whole_control_ticks() -> None:
+    """A board acts on a tick boundary: a delay covers the ticks it reaches into, a send period at least one."""
+    link = LinkConfig(command_latency_s=0.002, command_jitter_s=0.0035, command_period_s=0.0, sensor_latency_s=0.02,
+                      sensor_period_s=0.016)
+    at_125, at_500 = link.in_ticks(1 / 125), link.in_ticks(1 / 500)
+    assert (at_125.command_latency_ticks, at_125.command_jitter_ticks, at_125.command_period_ticks) == (1, 1, 1)
+    assert (at_125.sensor_latency_ticks, at_125.sensor_period_ticks) == (3, 2)
+    assert (at_500.command_latency_ticks, at_500.command_jitter_ticks, at_500.command_period_ticks) == (1, 2, 1)
+    assert (at_500.sensor_latency_ticks, at_500.sensor_period_ticks) == (10, 8)
+    assert load_preset("paper").link.in_ticks(1 / 125).command_latency_ticks == 1
 
 
 def test_unknown_preset_is_a_config_error() -> None:
@@ -38,8 +50,9 @@ def test_unknown_preset_is_a_config_error() -> None:
 
 @pytest.mark.parametrize(("data", "field"), [
     ({"link": {"command_loss": 1.0}}, "link.command_loss"),
-    ({"link": {"sensor_latency_ticks": -1}}, "link.sensor_latency_ticks"),
-    ({"link": {"command_period_ticks": 0.5}}, "link.command_period_ticks"),
+    ({"link": {"sensor_latency_s": -1}}, "link.sensor_latency_s"),
+    ({"link": {"command_period_s": "fast"}}, "link.command_period_s"),
+    ({"link": {"command_latency_ticks": 1}}, "link.command_latency_ticks"),
     ({"sensors": {"velocity": "guess"}}, "sensors.velocity"),
     ({"sensors": {"wheel_counts": 12}}, "sensors.wheel_counts"),
     ({"actuators": {"coulomb": "yes"}}, "actuators.coulomb"),
@@ -86,7 +99,7 @@ def test_the_paper_preset_gives_every_uncertain_value_a_sourced_range_holding_to
     hw = load_preset("paper")
     keys = {r.key for r in hw.ranges}
     assert {"robot.servo_armature", "robot.servo_coulomb", "robot.wheel_coulomb", "robot.wheel_viscous",
-            "hardware.link.command_latency_ticks", "hardware.actuators.drive"} <= keys
+            "hardware.link.command_latency_s", "hardware.actuators.drive"} <= keys
     for name in ("paper", "paper_no_coulomb", "paper_fitted"):  # every shipped value lies inside its range
         preset = load_preset(name)
         for r in hw.ranges:

@@ -15,7 +15,7 @@ the core count and the git commit); the groups are the functions of :data:`rows.
 - ``graph``, ``graph composed``: the `mm run` graph in lockstep, recorder included, the bridge's own loop
   time per tick (``loop.us_per_tick`` of its last /diagnostics), against the floor; ``dds``: graph minus
   in-process;
-- ``analysis``: ``mm analyze`` on the graph's 500 Hz bag [messages/s], its two paths, and per machine;
+- ``analysis``: ``mm analyze`` on the graph's bag at the default rate [messages/s], its two paths, and per machine;
 - ``study``: the same study samples bare and on Ray with 1 and 2 workers;
 - ``realtime``: the graph in real-time mode (both transports).
 

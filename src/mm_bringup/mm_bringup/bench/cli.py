@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mm_bringup.bench.table import Row, format_rows, markdown_into, rows_from_json, rows_to_json
+from mm_bringup.bench.table import RATES, Row, format_rows, markdown_into, rows_from_json, rows_to_json
 
 #: The `--only` choices (mm_bringup.bench.rows.ONLY's keys; listed here so that parsing imports no row module).
 ONLY_CHOICES = ("study", "analysis", "plant", "floor", "composed")
@@ -20,10 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also write the table into FILE between <!-- bench:begin --> and <!-- bench:end -->")
     parser.add_argument("--from-json", type=Path, default=None, metavar="FILE",
                         help="measure nothing: take the rows of an earlier --json FILE (with --markdown-into)")
-    parser.add_argument("--rates", type=float, nargs="+", default=[500.0, 1000.0],
-                        help="control rates [Hz] (default: 500 1000)")
+    parser.add_argument("--rates", type=float, nargs="+", default=list(RATES),
+                        help="control rates [Hz] (default: %(default)s; the first is the run's default rate)")
     parser.add_argument("--graph-duration", type=float, default=None,
-                        help="sim seconds of each lockstep graph run (default: 40 s at 500 Hz, 10 s otherwise)")
+                        help="sim seconds of each lockstep graph run (default: 40 s at the first rate, else 10 s)")
     parser.add_argument("--realtime-duration", type=float, default=20.0,
                         help="sim seconds of each real-time run; 0 skips them (default: 20)")
     parser.add_argument("--study-samples", type=int, default=8,

@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m mm_bringup.bench.floor_node")
     parser.add_argument("role", choices=(*ROLES, "composed"))
     parser.add_argument("--ticks", type=int, default=1000)
-    parser.add_argument("--rate", type=float, default=500.0)
+    parser.add_argument("--rate", type=float, required=True)
     args = parser.parse_args(argv)
     import rclpy
     from rclpy.experimental.events_executor import EventsExecutor

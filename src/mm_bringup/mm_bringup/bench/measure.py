@@ -62,7 +62,7 @@ def bench_inprocess(rate_hz: float, ticks: int, *, plant: str = "pybullet", phys
 
 
 def bench_laws(ticks: int) -> dict[str, list[float]]:
-    """Per-tick cost [us] of each law, on the inputs of `ticks` ticks of an in-process run at 500 Hz.
+    """Per-tick cost [us] of each law, on the inputs of `ticks` ticks of an in-process run at the default rate.
 
     The parts of the paper's law: ``kinematic`` eq. 17 (with the Kanayama errors, eq. 15-16); ``model`` the
     reduced model M_bar, C_bar, G_bar at the measured state (Pinocchio, :meth:`Model.terms_nu`, as the
@@ -76,7 +76,7 @@ def bench_laws(ticks: int) -> dict[str, list[float]]:
     from mm_control.platform import kinematic_control, platform_torque
     from mm_control.registry import DEFAULT, controllers, get, load_controller_gains
 
-    loop = InProcessLoop(control_rate_hz=500.0, controller=DEFAULT)
+    loop = InProcessLoop(controller=DEFAULT)
     model = loop.controller_model
     params = model.params
     g = paper_gains(load_controller_gains(get(DEFAULT)))

@@ -14,7 +14,8 @@ from mm_bringup.bench.analysis import bench_analysis
 from mm_bringup.bench.graph import GRAPH_MODES, realtime_row, run_graph
 from mm_bringup.bench.measure import bench_inprocess, bench_laws, bench_physics, percentiles
 from mm_bringup.bench.study import bench_study
-from mm_bringup.bench.table import MACHINE_WORKLOADS, Row, git_commit, machine, ratio_target, target
+from mm_bringup.bench.table import (DEFAULT_RATE, MACHINE_WORKLOADS, RATES, Row, git_commit, machine, ratio_target,
+                                    target)
 from mm_control.registry import DEFAULT
 
 #: Ratio targets (issue of the bench, docs/performance.md): row name -> (what it is divided by, bound).
@@ -25,14 +26,14 @@ RATIO_BOUNDS = {"graph": 2.0, "graph composed": 1.5, "in-process": 1.3, "in-proc
 @dataclass(frozen=True, kw_only=True)
 class BenchOptions:
     """`quick`: a smoke test (short runs, few samples). `rates`: control rates [Hz]. `graph_s`: sim seconds
-    of the lockstep graph at each rate (default 40 s at 500 Hz, the paper's experiment; 10 s otherwise).
+    of the lockstep graph at each rate (default 40 s at :data:`DEFAULT_RATE`, the paper's experiment; 10 s otherwise).
     `realtime_s`: sim seconds of each real-time run (0 skips them). `study_samples` samples of `study_s` sim
     seconds for the study rows (0 skips them). `only`: a key of :data:`ONLY` (``analysis``: one graph run at
     the first rate, `graph_s` long, default 10 s, then the analysis rows; `bag`: that bag instead). `out`:
     where the runs are written."""
 
     quick: bool = False
-    rates: tuple[float, ...] = (500.0, 1000.0)
+    rates: tuple[float, ...] = RATES
     graph_s: float | None = None
     realtime_s: float = 20.0
     study_samples: int = 8
@@ -137,7 +138,8 @@ def graph_rows(b: Bench, modes: tuple[tuple[str, bool], ...] = GRAPH_MODES) -> N
     for mode, compose in modes:
         for rate in o.rates:
             floor_row(b, mode, compose, rate)
-            duration = o.graph_s if o.graph_s is not None else (0.5 if o.quick else (40.0 if rate == 500.0 else 10.0))
+            default_s = 0.5 if o.quick else (40.0 if rate == DEFAULT_RATE else 10.0)
+            duration = o.graph_s if o.graph_s is not None else default_s
             g = run_graph(rate, duration, b.out / f"graph{mode.replace(' ', '-')}-{rate:g}", compose=compose)
             us = g.loop.get("loop.us_per_tick", float("nan"))
             rtf = 1e6 / (rate * us) if us > 0 else float("nan")
@@ -152,7 +154,7 @@ def graph_rows(b: Bench, modes: tuple[tuple[str, bool], ...] = GRAPH_MODES) -> N
             if inproc is not None:  # not measured in this run (--only composed)
                 b.add(f"dds{mode}", rate, us - inproc, "us/tick", f"graph{mode} minus in-process; "
                       f"{per_tick:.2f} messages recorded per tick")
-            if rate == 500.0 and b.analysed_bag is None:
+            if rate == DEFAULT_RATE and b.analysed_bag is None:
                 b.analysed_bag = g.out / "bag"
 
 
@@ -162,7 +164,7 @@ def composed_rows(b: Bench) -> None:
 
 
 def analysis_rows(b: Bench) -> None:
-    """`mm analyze` on the graph's 500 Hz bag (``--only analysis``: a fresh run, or `--bag`)."""
+    """`mm analyze` on the graph's bag at :data:`DEFAULT_RATE` (``--only analysis``: a fresh run, or `--bag`)."""
     bag = b.analysed_bag
     if b.options.only == "analysis":
         bag = b.options.bag

@@ -14,6 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from mm_control.registry import DEFAULT
+from mm_sim.bridge_config import BridgeConfig
+
+#: The control rate of a run that names none [Hz]: the bench's first rate, of its 40 s graph run and its bag.
+DEFAULT_RATE = BridgeConfig.control_rate_hz
+#: The bench's control rates [Hz]: the default and the rate of the simulation's earlier figures.
+RATES: tuple[float, ...] = (DEFAULT_RATE, 500.0)
 
 #: Targets, keyed by row name and rate (None: any rate): (comparison, value, unit).
 TARGETS: dict[tuple[str, float | None], tuple[str, float, str]] = {

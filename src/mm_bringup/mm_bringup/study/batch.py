@@ -158,8 +158,8 @@ class BatchLoop:
         self.law = self.controller.batch([models[s.model] for s in samples], [s.gains for s in samples])
         # the three values before V_des in a recorded row: zeros beside a V_des, NaN without one (InProcessLoop's)
         self._V_des_pad = np.full((self.n, 3), 0.0 if self.controller.writes_desired_velocity else math.nan)
-        self.radio = BatchRadio([s.hw.link for s in samples], [s.cfg.seed for s in samples], ticks=horizon,
-                                watchdog_ticks=watchdog_ticks(self.control_rate))
+        self.radio = BatchRadio([s.hw.link.in_ticks(self.control_dt) for s in samples], [s.cfg.seed for s in samples],
+                                ticks=horizon, watchdog_ticks=watchdog_ticks(self.control_rate))
         q0 = np.array([[float(v) for v in s.traj.initial_state()[0]] for s in samples])
         self._q0 = q0
         self.plant.reset(q0)
@@ -304,7 +304,7 @@ def batched_bench_rows(sizes: Sequence[int] = (1, 16, 256), *, duration: float =
     """
     from mm_bringup.inprocess import InProcessLoop  # noqa: PLC0415
 
-    ticks = round(duration * 500.0)
+    ticks = round(duration * SampleConfig().control_rate)
     best: dict[int, float] = {}
     for _ in range(max(1, int(repeats))):
         loop = InProcessLoop(plant="model", record=True)

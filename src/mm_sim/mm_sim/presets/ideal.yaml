@@ -19,14 +19,14 @@ sensors:
   odometry: truth
 
 link:
-  command_latency_ticks: 0
-  command_jitter_ticks: 0
+  command_latency_s: 0.0
+  command_jitter_s: 0.0
   command_loss: 0.0
-  command_period_ticks: 1
-  sensor_latency_ticks: 0
-  sensor_jitter_ticks: 0
+  command_period_s: 0.0
+  sensor_latency_s: 0.0
+  sensor_jitter_s: 0.0
   sensor_loss: 0.0
-  sensor_period_ticks: 1
+  sensor_period_s: 0.0
 
 contact:
   wheel_friction: 1.0

@@ -34,16 +34,16 @@ sensors:
                                 # is 0.26 rad/s, so unfiltered wheel rates are very coarse)
   odometry: encoders            # dead reckoning from the wheel counts on the microcontroller
 
-link:
-  command_latency_ticks: 1      # Zigbee (IEEE 802.15.4, 250 kbit/s): a ~40-byte frame with CSMA-CA and the
-                                # microcontroller's PWM update takes ~1-2 ms: one control tick at 500 Hz
-  command_jitter_ticks: 0
+link:                         # in seconds; at a control rate each time is rounded up to whole ticks
+  command_latency_s: 0.002      # Zigbee (IEEE 802.15.4, 250 kbit/s): a ~40-byte frame takes 1.3 ms on air, plus
+                                # CSMA-CA backoff (0.3-2.2 ms): one tick at 125 Hz (8 ms) or at 500 Hz (2 ms)
+  command_jitter_s: 0.0
   command_loss: 0.0             # the paper reports no loss; set > 0 to study it
-  command_period_ticks: 1
-  sensor_latency_ticks: 0       # the sensor frame is sent at the start of the tick and arrives within it
-  sensor_jitter_ticks: 0
+  command_period_s: 0.0         # a command frame every control tick
+  sensor_latency_s: 0.0         # the sensor frame is sent at the start of the tick and arrives within it
+  sensor_jitter_s: 0.0
   sensor_loss: 0.0
-  sensor_period_ticks: 1
+  sensor_period_s: 0.0
 
 contact:
   wheel_friction: 1.0           # rubber on a hard floor, mu ~ 1
@@ -73,9 +73,9 @@ ranges:
   hardware.sensors.velocity_filter_tau_s:
     range: [0.0, 0.02]
     source: "Section 5 does not say how the ATmega32 estimates speed: from raw count differencing (0) to a 20 ms low-pass (ten ticks)"
-  hardware.link.command_latency_ticks:
-    choice: [1, 2]
-    source: "a ~40-byte IEEE 802.15.4 frame at 250 kbit/s takes 1.3 ms on air, plus CSMA-CA backoff (0.3-2.2 ms): one or two 2 ms ticks"
+  hardware.link.command_latency_s:
+    range: [0.0016, 0.0035]
+    source: "a ~40-byte IEEE 802.15.4 frame at 250 kbit/s takes 1.3 ms on air, plus CSMA-CA backoff of 0.3-2.2 ms (IEEE 802.15.4-2006, unit backoff 320 us, macMinBE 3); rounded up to whole control ticks: always one at 125 Hz, one or two at 500 Hz"
   hardware.contact.wheel_friction:
     range: [0.6, 1.2]
     source: "rubber tyre on a hard indoor floor, static friction coefficient 0.6-1.2 (engineering handbook values)"

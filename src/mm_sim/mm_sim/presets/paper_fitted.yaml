@@ -3,10 +3,11 @@
 # plausible range (the paper preset's ranges:). Not the paper's data: the hardware of the box that
 # comes closest to its Table II-III and largest errors, still 2-10x off on most figures (see the docs).
 extends: paper
+# Fitted at 500 Hz with one 2 ms tick of command latency; it runs at the default rate like any preset.
 sensors:
   velocity_filter_tau_s: 0.0015922114634484084
 link:
-  command_latency_ticks: 1
+  command_latency_s: 0.002
 contact:
   wheel_friction: 0.8997928683702261
 actuators:

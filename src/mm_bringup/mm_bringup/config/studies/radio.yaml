@@ -1,5 +1,5 @@
-# A slower, lossier Zigbee link than the paper's: command latency 0-40 ms (0-20 ticks at 500 Hz;
-# a uniform number floored to whole ticks) and command loss 0-30 %, on the paper's hardware.
+# A slower, lossier Zigbee link than the paper's: command latency 0-40 ms (rounded up to whole control
+# ticks: 0-5 at the 125 Hz default) and command loss 0-30 %, on the paper's hardware.
 name: radio
 seed: 5
 samples: 100
@@ -7,5 +7,5 @@ sampler: lhs
 base: {trajectory: paper, hardware: paper_no_coulomb, plant: pybullet}
 controllers: [decentralized, computed_torque]
 vary:
-  hardware.link.command_latency_ticks: {uniform: [0, 20.999]}
+  hardware.link.command_latency_s: {uniform: [0.0, 0.04]}
   hardware.link.command_loss: {uniform: [0.0, 0.3]}
