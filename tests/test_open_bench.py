@@ -19,6 +19,8 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from mm_sim.bridge_config import BridgeConfig
+
 LAW = '''
 """bench_pd: the paper's platform node and a PD arm node with gravity compensation, tau = G(q) + Kp e + Kd e_dot."""
 from pathlib import Path
@@ -91,7 +93,7 @@ def test_the_users_controller_runs_the_graph(env: dict[str, str], tmp_path: Path
               "--domain-id", str(ros_domain), "--out", str(out), *(["--compose"] if compose else []), cwd=tmp_path)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
     metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
-    assert metrics["controller"] == "bench_pd" and metrics["ticks"] == 200
+    assert metrics["controller"] == "bench_pd" and metrics["ticks"] == round(0.4 * BridgeConfig.control_rate_hz)
     log = (out / "logs" / ("container.log" if compose else "bench_arm.log")).read_text(encoding="utf-8")
     assert "ready: Kp=[40.0, 40.0, 20.0], Kd=[4.0, 4.0, 2.0], armature=True (controller bench_pd)" in log
     compared = mm(env, "compare", str(out), cwd=tmp_path)

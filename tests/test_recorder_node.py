@@ -37,6 +37,7 @@ from mm_bringup.run import check_counts
 from mm_bringup.testing import start_nodes, stop_nodes
 from mm_description import topics
 from mm_description.topics import Durability, Topic
+from mm_sim.bridge_config import BridgeConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -513,7 +514,7 @@ def test_with_exit_at_run_end_the_recorder_ends_itself_once_its_bag_holds_every_
         code = None
     outputs = stop_nodes(procs)
     assert code == 0, outputs["recorder"]
-    assert bag_info(bag).counts[topics.CLOCK.name] == 100  # finalized, every tick of 0.2 s at 500 Hz
+    assert bag_info(bag).counts[topics.CLOCK.name] == round(0.2 * BridgeConfig.control_rate_hz)  # every tick, finalized
     assert check_counts(bag, "computed_torque") == []
     assert "Traceback" not in outputs["recorder"]
 

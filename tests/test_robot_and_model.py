@@ -23,6 +23,7 @@ from mm_bringup.run import execute
 from mm_bringup.run_config import RunOptions, prepare
 from mm_control.gains import load_gains
 from mm_description.params import from_dict
+from mm_sim.bridge_config import BridgeConfig
 
 LIST_PARAMETERS = """
 import json, rclpy
@@ -73,7 +74,7 @@ def mm_run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     (("--control-rate", "0"), ("--control-rate", "[1, 10000]")),
     (("--control-rate", "1e9"), ("--control-rate", "[1, 10000]")),
     (("--seed", "-1"), ("--seed", "[0, 2147483647]")),
-    (("--param", "bridge.physics_rate_hz:=750"), ("--param bridge.physics_rate_hz", "whole multiple")),
+    (("--param", "bridge.physics_rate_hz:=700"), ("--param bridge.physics_rate_hz", "whole multiple")),
     (("--param", "platform_controller.kx:=0"), ("--param platform_controller.kx", "> 0")),
 ])
 def test_a_bad_override_exits_2_before_any_node_starts(tmp_path: Path, args: tuple[str, ...],
@@ -111,6 +112,6 @@ def test_d_005_end_to_end_V3_never_increases_on_the_exact_model_plant(tmp_path: 
         assert doc["robot"]["d"] == doc["model"]["d"] == 0.05
     run = analysis.load_run(tmp_path / "run" / "bag")
     V3 = analysis.lyapunov_series(run, K=load_gains().arm.K, params=from_dict(info["robot"]))["V3"]
-    assert np.isfinite(V3).all() and len(V3) == 500
+    assert np.isfinite(V3).all() and len(V3) == round(1.0 * BridgeConfig.control_rate_hz)
     assert np.all(np.diff(V3) <= 0.0), f"largest increase {np.diff(V3).max():.3g} J"
     assert V3[-1] < 0.1 * V3[0]

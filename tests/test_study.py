@@ -23,6 +23,7 @@ import pytest
 import yaml
 
 from mm_bringup.study.report import METRICS
+from mm_sim.bridge_config import BridgeConfig
 
 #: Four samples of both controllers, 0.5 s each: sample 1's model cannot reach the trajectory (the sample
 #: raises), sample 2's robot holds a payload its servos cannot lift (the sample diverges).
@@ -81,7 +82,8 @@ def test_a_tiny_study_writes_one_row_per_sample_and_controller_with_its_reason(t
         for s in (0, 3):
             r = rows[(s, c)]
             assert not r["diverged"] and r["reason"] == ""
-            assert r["ticks"] == 250 and 0.0 < r["rmse_true.x_m"] < 0.1 and 0.9 <= r["model.mass_scale"] <= 1.1
+            assert r["ticks"] == round(0.5 * BridgeConfig.control_rate_hz)
+            assert 0.0 < r["rmse_true.x_m"] < 0.1 and 0.9 <= r["model.mass_scale"] <= 1.1
     # The paired samples: both controllers ran on the same sampled values.
     assert rows[(0, "decentralized")]["model.mass_scale"] == rows[(0, "computed_torque")]["model.mass_scale"]
     csv_lines = (tiny / "results.csv").read_text().splitlines()
