@@ -9,7 +9,7 @@ from pathlib import Path
 from mm_bringup.bench.table import RATES, Row, format_rows, markdown_into, rows_from_json, rows_to_json
 
 #: The `--only` choices (mm_bringup.bench.rows.ONLY's keys; listed here so that parsing imports no row module).
-ONLY_CHOICES = ("study", "analysis", "plant", "floor", "composed")
+ONLY_CHOICES = ("study", "analysis", "plant", "floor", "composed", "realtime")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", choices=ONLY_CHOICES, default=None,
                         help="only these rows, between the machine rows (default: every row); plant: physics, "
                              "laws and in-process; floor: the graph's floor; composed: the composed graph after its "
-                             "floor")
+                             "floor; realtime: the graph in real time, per node and composed")
     parser.add_argument("--bag", type=Path, default=None,
                         help="with --only analysis: time `mm analyze` on this bag instead of a fresh 10 s run")
     parser.add_argument("--out", type=Path, default=None, help="directory for the runs (default: a temporary one)")

@@ -226,6 +226,7 @@ ONLY: dict[str, list[Callable[[Bench], None]]] = {
     "plant": [physics_rows, law_rows, inprocess_rows],
     "floor": [floor_rows],
     "composed": [composed_rows],
+    "realtime": [realtime_rows],
 }
 
 
