@@ -27,6 +27,7 @@ from mm_bringup.bag import bag_info
 from mm_bringup.graph import node_names
 from mm_bringup.launch_args import CONTROLLERS, PLANTS, REPLACEABLE, trajectory_names
 from mm_bringup.run import check_counts
+from mm_sim.bridge_config import BridgeConfig
 from mm_sim.config import PRESET_NAMES
 
 LAUNCH_FILE = Path(__file__).resolve().parents[1] / "src/mm_bringup/mm_bringup/launch/experiment.launch.py"
@@ -119,7 +120,8 @@ def test_the_launch_ends_with_the_run_and_its_bag_finalized(ros_domain: int, tmp
     code, log = finish(proc, tmp_path)
     assert code == 0, log
     assert "run complete" in log
-    assert bag_info(tmp_path / "bag").counts["/clock"] == 250  # finalized (metadata.yaml), every tick
+    ticks = round(0.5 * BridgeConfig.control_rate_hz)
+    assert bag_info(tmp_path / "bag").counts["/clock"] == ticks  # finalized (metadata.yaml), every tick
     assert check_counts(tmp_path / "bag", "decentralized") == []
     assert domain_nodes(ros_domain) == {}
 
