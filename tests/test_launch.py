@@ -27,52 +27,13 @@ from mm_bringup.bag import bag_info
 from mm_bringup.graph import node_names
 from mm_bringup.launch_args import CONTROLLERS, PLANTS, REPLACEABLE, trajectory_names
 from mm_bringup.run import check_counts
+from mm_bringup.testing.launches import LAUNCH_FILE, LAUNCH_TIMEOUT_S, finish, start_launch
 from mm_sim.bridge_config import BridgeConfig
 from mm_sim.config import PRESET_NAMES
 
-LAUNCH_FILE = Path(__file__).resolve().parents[1] / "src/mm_bringup/mm_bringup/launch/experiment.launch.py"
-#: launch's Python API as `ros2 launch FILE name:=value ...` uses it; exits with the launch's status.
-RUNNER = """
-import sys
-from launch import LaunchService
-from launch.actions import IncludeLaunchDescription
-from launch.launch_description_sources import PythonLaunchDescriptionSource
-path, *pairs = sys.argv[1:]
-service = LaunchService(argv=pairs)
-service.include_launch_description(IncludeLaunchDescription(
-    PythonLaunchDescriptionSource(path), launch_arguments=[tuple(p.split(':=', 1)) for p in pairs]))
-sys.exit(service.run())
-"""
-#: Failure bounds [s] (never timing assertions): a short launch from start to end; the nodes' stop.
-LAUNCH_TIMEOUT_S = 240.0
-GONE_TIMEOUT_S = 20.0
 DECENTRALIZED = set(node_names("decentralized"))
-
-
-def start_launch(domain: int, out: Path, *args: str) -> subprocess.Popen[str]:
-    """The launch file with `args` (``name:=value``) on ROS domain `domain`, its log in ``out/launch.log``."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    out.mkdir(parents=True, exist_ok=True)
-    log = (out / "launch.log").open("w")
-    try:
-        return subprocess.Popen([sys.executable, "-c", RUNNER, str(LAUNCH_FILE), *args], env=env, stdout=log,
-                                stderr=subprocess.STDOUT, text=True)
-    finally:
-        log.close()
-
-
-def finish(proc: subprocess.Popen[str], out: Path, *, timeout_s: float = LAUNCH_TIMEOUT_S) -> tuple[int, str]:
-    """Wait for the launch (SIGINT then kill it past `timeout_s`): (exit status, its log)."""
-    try:
-        code = proc.wait(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        pytest.fail(f"the launch did not end within {timeout_s} s:\n{(out / 'launch.log').read_text()}")
-    return code, (out / "launch.log").read_text()
+#: The nodes' stop [s] (a failure bound, never a timing assertion).
+GONE_TIMEOUT_S = 20.0
 
 
 def domain_nodes(domain: int) -> dict[str, int]:

@@ -122,3 +122,21 @@ def test_a_study_pairs_the_users_controller_with_the_papers(env: dict[str, str],
     rerun = mm(env, "study", "rerun", str(tmp_path / "out"), "1", "--controller", "bench_pd", cwd=tmp_path)
     assert rerun.returncode == 0, rerun.stdout[-2000:] + rerun.stderr[-3000:]
     assert "metrics.json equals the study's row for sample 1 / bench_pd" in rerun.stdout
+
+
+def test_the_launch_file_runs_the_users_controller(env: dict[str, str], tmp_path: Path, ros_domain: int) -> None:
+    """``controller:=bench_pd``: the launch file takes the user's law, starts its nodes and ends with the run, the
+    bag holding one command of each of its nodes per tick (needs launch and launch_ros)."""
+    pytest.importorskip("launch_ros")
+    from mm_bringup.bag import bag_info
+    from mm_bringup.testing.launches import finish, start_launch
+
+    proc = start_launch(ros_domain, tmp_path, "controller:=bench_pd", "duration_s:=0.4", "plant:=model",
+                        f"bag:={tmp_path / 'bag'}", env=env)
+    code, log = finish(proc, tmp_path)
+    assert code == 0, log
+    assert "run complete" in log and "bench_arm" in log
+    counts = bag_info(tmp_path / "bag").counts
+    ticks = round(0.4 * BridgeConfig.control_rate_hz)
+    assert counts["/clock"] == counts["/mm/arm/joint_effort"] == counts["/mm/platform/wheel_effort"] == ticks
+

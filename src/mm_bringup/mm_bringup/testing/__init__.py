@@ -11,7 +11,9 @@ and ``mm_run`` (:mod:`mm_bringup.testing.plugin`). The classes behind them are i
 - :class:`MmRun`, :func:`run_mm`, :func:`bag_messages`, :func:`bag_payloads`
   (:mod:`~mm_bringup.testing.runs`): a short `mm run` and what its bag holds;
 - :func:`sensor_messages`, :func:`reference_messages` (:mod:`~mm_bringup.testing.conversions`): a controller's
-  inputs for a given state and reference, built as the bridge and the generator build them.
+  inputs for a given state and reference, built as the bridge and the generator build them;
+- :func:`start_launch`, :func:`finish` (:mod:`~mm_bringup.testing.launches`): the launch file run as
+  ``ros2 launch`` runs it, checked by its exit status and its log.
 
 Names resolve on first use, so importing this package (as pytest does at start) loads no ROS module.
 Guide and example: docs/testing.md.
@@ -28,6 +30,7 @@ if TYPE_CHECKING:  # what the names below resolve to, for type checkers
                                                    find_node_executable, stack_dump, start_nodes, stop_nodes)
     from mm_bringup.testing.peer_node import TIMEOUT_S, Peer, contract_qos
     from mm_bringup.testing.conversions import reference_messages, sensor_messages
+    from mm_bringup.testing.launches import finish, start_launch
     from mm_bringup.testing.runs import MmRun, bag_messages, bag_payloads, run_mm, stamp_ns
 
 #: Public name -> submodule that defines it.
@@ -39,13 +42,14 @@ _EXPORTS = {
     "CONTROL_OUTPUTS": "node_processes", "DESIRED_VELOCITY": "node_processes",
     "MmRun": "runs", "run_mm": "runs", "bag_messages": "runs", "bag_payloads": "runs", "stamp_ns": "runs",
     "sensor_messages": "conversions", "reference_messages": "conversions",
+    "start_launch": "launches", "finish": "launches",
 }
 
 __all__ = [  # the keys of _EXPORTS (a test keeps them equal)
     "CONTROL_INPUTS", "CONTROL_NODES", "CONTROL_OUTPUTS", "DESIRED_VELOCITY", "MmRun", "NodeProcesses", "Peer",
     "STOP_TIMEOUT_S", "TIMEOUT_S", "assert_clean_exit", "bag_messages", "bag_payloads", "contract_qos",
-    "find_node_executable", "reference_messages", "run_mm", "sensor_messages", "stack_dump", "stamp_ns",
-    "start_nodes", "stop_nodes",
+    "find_node_executable", "finish", "reference_messages", "run_mm", "sensor_messages", "stack_dump", "stamp_ns",
+    "start_launch", "start_nodes", "stop_nodes",
 ]
 
 
