@@ -236,26 +236,17 @@ def _quadratic_forms(a: Array, A: Array) -> Array:
 
 
 def _projections(model: Any, phi: Array, params: RobotParams) -> tuple[Array, Array]:
-    """P (n x 8 x 6, :meth:`mm_description.dynamics.Model.projection`) and S (n x 3 x 2, :func:`kinematics.S`)
+    """P (n x 8 x 6, :meth:`mm_description.dynamics.Model.projections_at`) and S (n x 3 x 2, :func:`kinematics.S`)
     at each heading `phi` [rad], all ticks at once.
 
-    Each entry is made by the same float operations, in the same order, as those functions make it
-    for one tick (cosine and sine by ``math``, as there), so each value is bit for bit the same.
+    Each entry of S is made by the same float operations, in the same order, as that function makes it for one
+    tick (cosine and sine by ``math``, as there), so each value is bit for bit the same.
     """
     c = np.fromiter(map(math.cos, phi.tolist()), dtype=float, count=len(phi))
     s = np.fromiter(map(math.sin, phi.tolist()), dtype=float, count=len(phi))
-    P = np.broadcast_to(model.projection_at(0.0, 0.0)[0], (len(phi), *model._P_buf.shape)).copy()  # noqa: SLF001
-    i = model._iv_base  # noqa: SLF001 - the rows Model._fill_projection writes
-    P[:, i, 0], P[:, i, 1], P[:, i + 1, 0], P[:, i + 1, 1], P[:, i + 2, 2] = c, s, -s, c, 1.0
-    k = 1.0 / (1.0 + params.d * params.d)
-    row2 = (-params.d * s * k, params.d * c * k, np.full(len(phi), k))
-    row1 = (c, s, np.zeros(len(phi)))
-    for idx, sign in zip(model._iv_wheels, (1.0, -1.0)):  # noqa: SLF001
-        for j in range(3):
-            P[:, idx, j] = (row1[j] + sign * params.L * row2[j]) / params.r
     S = np.zeros((len(phi), 3, 2))
     S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1], S[:, 2, 1] = c, -params.d * s, s, params.d * c, 1.0
-    return P, S
+    return model.projections_at(phi), S
 
 
 #: Seconds by which a tick's stamp may precede a gain change's and still count as computed with the new value

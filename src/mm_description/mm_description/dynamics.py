@@ -271,6 +271,29 @@ class Model:
         self._fill_projection(phi, phi_dot)
         return self._P_buf.copy(), self._P_dot_buf.copy()
 
+    def projections_at(self, phi: Array) -> Array:
+        """P at each heading of `phi` [rad] (n,), all at once (n x 8 x 6); fresh array.
+
+        Each entry is made by the same float operations, in the same order, as :meth:`projection_at` makes it
+        for one heading (cosine and sine by ``math``, as there), so each value is bit for bit the same.
+        """
+        p = self.params
+        phi = np.asarray(phi, dtype=float)
+        n = len(phi)
+        c = np.fromiter(map(math.cos, phi.tolist()), dtype=float, count=n)
+        s = np.fromiter(map(math.sin, phi.tolist()), dtype=float, count=n)
+        self._fill_projection(0.0, 0.0)  # the constant arm rows
+        P = np.broadcast_to(self._P_buf, (n, *self._P_buf.shape)).copy()
+        i = self._iv_base
+        P[:, i, 0], P[:, i, 1], P[:, i + 1, 0], P[:, i + 1, 1], P[:, i + 2, 2] = c, s, -s, c, 1.0
+        k = 1.0 / (1.0 + p.d * p.d)
+        row2 = (-p.d * s * k, p.d * c * k, np.full(n, k))
+        row1 = (c, s, np.zeros(n))
+        for idx, sign in zip(self._iv_wheels, (1.0, -1.0)):
+            for j in range(3):
+                P[:, idx, j] = (row1[j] + sign * p.L * row2[j]) / p.r
+        return P
+
     def _fill_projection(self, phi: float, phi_dot: float) -> None:
         """Write P and P_dot into the model's buffers (the hot path: plain floats, no temporaries).
 

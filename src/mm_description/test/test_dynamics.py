@@ -176,6 +176,14 @@ def test_pinocchio_velocity_map_Q_is_P_S_f_for_every_heading(model: Model) -> No
         np.testing.assert_allclose(P @ _S_f(phi, 0.7, model.params.d)[0], model.Q, atol=1e-14)
 
 
+def test_projections_at_many_headings_are_each_heading_s_projection_bit_for_bit(model: Model) -> None:
+    phi = np.linspace(-4.0, 4.0, 37)
+    P = model.projections_at(phi)
+    assert P.shape == (len(phi), *model.projection_at(0.0, 0.0)[0].shape)
+    for k, heading in enumerate(phi):
+        np.testing.assert_array_equal(P[k], model.projection_at(float(heading), 0.0)[0])
+
+
 def test_reduced_model_is_S_f_T_M_S_f_and_its_Coriolis_and_gravity(model: Model) -> None:
     for q, q_dot in STATES:
         nu = q_dot[1:]  # any admissible velocities
