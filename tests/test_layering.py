@@ -1,9 +1,11 @@
-"""House rule: the maths imports no ROS. Only node shells and message conversions may."""
+"""House rules: the maths imports no ROS (only node shells and message conversions may); packages import only
+what the layering allows; no project modules import each other in a cycle."""
 
 from __future__ import annotations
 
 import ast
 import re
+from collections.abc import Collection, Mapping
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,6 +72,81 @@ def test_the_study_engine_loads_no_ros() -> None:
             f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({sorted(ROS_MODULES)!r})))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert done.stdout.strip() == "[]", done.stdout
+
+
+def _project_modules() -> dict[str, Path]:
+    """{dotted name: file} of every module of the packages under src/ (a package by its ``__init__.py``)."""
+    return {".".join(p.relative_to(ROOT / "src").parts[1:]).removesuffix(".py").removesuffix(".__init__"): p
+            for p in _sources()}
+
+
+def _imported_modules(path: Path, modules: Collection[str]) -> set[str]:
+    """The project modules `path` imports, at module level or inside a function (a deferred import ties the two
+    modules as much), not under ``if TYPE_CHECKING:``. ``from a import b``: a.b if it is a module, else a;
+    ``import a.b``: the longest project module that a.b starts with."""
+    def module_of(name: str) -> str | None:
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                continue
+            if isinstance(child, ast.Import):
+                found.update(m for a in child.names if (m := module_of(a.name)))
+            elif isinstance(child, ast.ImportFrom) and child.module and child.level == 0:
+                found.update(m for a in child.names
+                             if (m := f"{child.module}.{a.name}" if f"{child.module}.{a.name}" in modules
+                                 else module_of(child.module)))
+            visit(child)
+
+    visit(ast.parse(path.read_text(encoding="utf-8"), filename=str(path)))
+    return found
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """{module: the other project modules it imports} over every module under src/."""
+    modules = _project_modules()
+    return {name: _imported_modules(path, modules) - {name} for name, path in modules.items()}
+
+
+def _cycle(graph: Mapping[str, Collection[str]]) -> list[str]:
+    """One cycle of `graph` as the path ``[a, b, ..., a]``, [] if it has none (depth-first, iterative)."""
+    state: dict[str, int] = {}  # 1 on the current path, 2 done
+    for root in sorted(graph):
+        if root in state:
+            continue
+        path, stack = [root], [iter(sorted(graph[root]))]
+        state[root] = 1
+        while stack:
+            step = next(stack[-1], None)
+            if step is None:
+                state[path.pop()] = 2
+                stack.pop()
+            elif state.get(step) == 1:
+                return [*path[path.index(step):], step]
+            elif step not in state:
+                state[step] = 1
+                path.append(step)
+                stack.append(iter(sorted(graph.get(step, ()))))
+    return []
+
+
+def test_the_cycle_search_finds_a_cycle_and_only_a_cycle() -> None:
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b", "c"}, "b": {"c"}, "c": set(), "d": {"a", "c"}}) == []
+
+
+def test_no_project_modules_import_each_other_in_a_cycle() -> None:
+    """No module of src/ imports, through any chain of project modules, itself: what two modules both need lives
+    in a third, lower one."""
+    graph = _import_graph()
+    assert {"mm_bringup.run", "mm_bringup.nodes.supervisor", "mm_description.topics"} <= set(graph)
+    cycle = _cycle(graph)
+    assert not cycle, f"an import cycle: {' -> '.join(cycle)}"
 
 
 #: Node executables that host other nodes, so a node's ``main`` may run in them (the recorder runs as a

@@ -44,9 +44,8 @@ from mm_bringup.bag import BagDamagedError, bag_info, recover
 from mm_bringup.graph import ANY_NODE, endpoints, node_command, node_names, per_tick_topics
 from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, lease_domain, ros_environment
 from mm_bringup.run_checks import (PUBLISHED, REALTIME_BEHIND, RunChecks, bridge_report, check_counts,  # noqa: F401
-                                   check_run, losses, realtime_figures)
+                                   check_run, loop_times, losses, realtime_figures)
 from mm_bringup.run_config import FOXGLOVE_VIEW, PreparedRun, RunOptions, prepare, write_params_file
-from mm_description import topics as T
 from mm_description.errors import ConfigError, MmError
 from mm_description.hosted import done_or_stalled
 from mm_description.params import from_dict
@@ -349,19 +348,6 @@ def _death_grace_s(run: PreparedRun) -> float:
     bridge = run.node_parameters.get("bridge", {})
     key = "watchdog_timeout_s" if run.options.realtime else "lockstep_timeout_s"
     return 2.0 * float(bridge.get(key, getattr(BridgeConfig(), key))) + DEATH_GRACE_S
-
-
-def loop_times(first_tick_at: float | None, loop_end: float, report: Mapping[str, str]
-               ) -> tuple[float | None, float | None]:
-    """The loop's first tick and end [time.monotonic() s] of a run whose supervisor heard no final report (the run
-    was shorter than its discovery of the bridge): the end when the bridge's exit was seen (`loop_end`), the first
-    tick the bag's final `report`'s ``loop.wall_s`` before it; (`first_tick_at`, None) without that key."""
-    try:
-        wall_s = float(report[T.LOOP_WALL_S])
-    except (KeyError, ValueError):
-        return first_tick_at, None
-    start = loop_end - wall_s
-    return (start if first_tick_at is None else min(first_tick_at, start)), loop_end
 
 
 def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = None,

@@ -12,6 +12,9 @@ What a finished bag must show (:func:`check_run`):
   (:func:`realtime_verdict`);
 - in every mode: no divergence, by the study engine's rules (:func:`divergence`).
 
+The bridge's final report in a bag (:func:`bridge_report`) also times the run's loop (:func:`loop_times`), for
+`mm run` and for its supervisor node.
+
 The budget (docs/reliability.md, "The real-time budget"). A stale period is a control period stepped without
 the command that answers its own state; a missed deadline is a tick whose state was never published (the
 controllers never saw it). Both are shares of the ticks stepped.
@@ -139,6 +142,19 @@ def bridge_report(bag_dir: Path) -> dict[str, str]:
         if name == T.BRIDGE_STATUS and T.FINISHED in values:
             return values
     return found
+
+
+def loop_times(first_tick_at: float | None, loop_end: float, report: Mapping[str, str]
+               ) -> tuple[float | None, float | None]:
+    """The loop's first tick and end [time.monotonic() s] of a run whose supervisor heard no final report (the run
+    was shorter than its discovery of the bridge): the end when the bridge's exit was seen (`loop_end`), the first
+    tick the bag's final `report`'s ``loop.wall_s`` before it; (`first_tick_at`, None) without that key."""
+    try:
+        wall_s = float(report[T.LOOP_WALL_S])
+    except (KeyError, ValueError):
+        return first_tick_at, None
+    start = loop_end - wall_s
+    return (start if first_tick_at is None else min(first_tick_at, start)), loop_end
 
 
 def _statuses(bag_dir: Path) -> list[tuple[str, dict[str, str]]]:

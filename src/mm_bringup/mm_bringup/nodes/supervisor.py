@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from mm_bringup.graph import Endpoint, seen
-from mm_bringup.run import loop_times
+from mm_bringup.run_checks import loop_times
 from mm_description import topics as T
 
 
