@@ -20,7 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from mm_bringup.processes import lease_domain
+from mm_bringup.orchestration.processes import lease_domain
 from mm_bringup.testing import contract_qos
 from mm_description import topics
 from mm_description.dynamics import Model

@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-from mm_bringup.processes import lease_domain
+from mm_bringup.orchestration.processes import lease_domain
 
 
 def _bridge(*params: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:

@@ -19,9 +19,9 @@ import yaml
 
 from mm_bringup.bag import bag_info
 from mm_bringup.bench import bridge_loop_stats
-from mm_bringup.processes import find_executable, ros_environment
-from mm_bringup.run import execute
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.processes import find_executable, ros_environment
+from mm_bringup.orchestration.run import execute
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_bringup.testing import bag_payloads
 from mm_description import topics as T
 

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from mm_bringup.processes import find_executable, lease_domain
+from mm_bringup.orchestration.processes import find_executable, lease_domain
 from mm_bringup.testing import (CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, NodeProcesses, Peer, reference_messages,
                                 sensor_messages)
 from mm_description import topics

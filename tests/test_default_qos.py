@@ -4,7 +4,7 @@ Every node's every input accepts a default-QoS publisher (`ros2 topic pub`, a te
 and every writer of a per-tick topic is volatile, so a late default-QoS subscriber (`ros2 topic echo`,
 which adapts to the writers' durability) gets no burst of old ticks. /robot_description alone is latched.
 That no first tick is lost to discovery on volatile topics is checked by every `mm run` of the suite: its
-bag must hold one message per tick on every per-tick topic (mm_bringup.run_checks.check_counts).
+bag must hold one message per tick on every per-tick topic (mm_bringup.orchestration.run_checks.check_counts).
 """
 
 from __future__ import annotations

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mm_bringup.run import main_run
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.run import main_run
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_control.gains import default_gains_path
 
 TRAJECTORIES = Path(__file__).resolve().parents[1] / "src" / "mm_control" / "mm_control" / "trajectories"
@@ -129,7 +129,7 @@ def test_the_mm_command_exits_2_on_a_bad_gains_file_before_starting_any_node(tmp
 
 
 def test_a_valid_gains_file_reaches_the_controllers_parameters(tmp_path: Path) -> None:
-    from mm_bringup.run_config import prepare
+    from mm_bringup.orchestration.run_config import prepare
 
     path = _gains(tmp_path, lambda doc: _pc(doc).update(kx=2.5))
     run = prepare(RunOptions(gains=path, out=tmp_path / "run", progress=False))

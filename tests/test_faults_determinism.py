@@ -20,8 +20,8 @@ from pathlib import Path
 import yaml
 from mcap.reader import make_reader
 
-from mm_bringup.run import execute
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.run import execute
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_description import topics as T
 
 DURATION_S = 2.0

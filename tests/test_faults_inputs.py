@@ -30,7 +30,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from mm_bringup.processes import lease_domain
+from mm_bringup.orchestration.processes import lease_domain
 from mm_bringup.testing import (CONTROL_INPUTS, CONTROL_NODES, CONTROL_OUTPUTS, DESIRED_VELOCITY, Peer,
                                 assert_clean_exit, reference_messages, sensor_messages, start_nodes, stop_nodes)
 from mm_control import conversions as conv

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import pytest
 
-from mm_bringup.processes import run_processes
-from mm_bringup.run import RunResult, execute
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.processes import run_processes
+from mm_bringup.orchestration.run import RunResult, execute
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 
 NODES = {"bridge", "trajectory_generator", "platform_controller", "arm_controller", "recorder"}
 

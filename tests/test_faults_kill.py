@@ -1,6 +1,6 @@
 """Fault matrix 1: SIGKILL each node of the graph in turn, mid-run, on its own domain.
 
-The policy (mm_bringup.run, "death policy"): any node's death ends the run with status 1 and a
+The policy (mm_bringup.orchestration.run, "death policy"): any node's death ends the run with status 1 and a
 message naming the node, its exit code and the tail of its log; no other process may hang (each
 exits 0 on the SIGINT that ends the run). When a controller or the trajectory generator dies, the
 run goes on for twice the bridge's ``lockstep_timeout_s`` + DEATH_GRACE_S of wall time, so the bag shows
@@ -9,7 +9,7 @@ bridge stops the run at once. The killed recorder (its bag recovered up to the l
 is tested in tests/test_graph.py.
 
 The supervisor's own death (SIGKILL of `mm run`, per node or composed) stops every node it started:
-each gets SIGTERM from the kernel (parent-death signal, mm_bringup.processes) and also sees its parent
+each gets SIGTERM from the kernel (parent-death signal, mm_bringup.orchestration.processes) and also sees its parent
 gone (mm_description.nodes.process), stops as on a SIGTERM, and the recorder finalizes its bag.
 """
 
@@ -26,10 +26,10 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from mm_bringup.bag import bag_info
-from mm_bringup.graph import node_names, per_tick_topics
-from mm_bringup.processes import find_executable, run_processes
-from mm_bringup.run import main_run
-from mm_bringup.run_config import RunOptions
+from mm_bringup.orchestration.graph import node_names, per_tick_topics
+from mm_bringup.orchestration.processes import find_executable, run_processes
+from mm_bringup.orchestration.run import main_run
+from mm_bringup.orchestration.run_config import RunOptions
 from mm_description import topics as T
 
 DT_NS = 2_000_000  # 500 Hz

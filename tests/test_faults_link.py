@@ -34,9 +34,9 @@ import numpy as np
 import pytest
 import yaml
 
-from mm_bringup import analysis
-from mm_bringup.run import RunResult, execute
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.analysis import tracking
+from mm_bringup.orchestration.run import RunResult, execute
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_control.gains import default_gains_path, load_gains
 
 DURATION_S = 4.0
@@ -57,7 +57,7 @@ def _arm_effort_swing(result: RunResult) -> np.ndarray:
 
     The swing, not the magnitude: q2 and q3 carry their gravity torque (q2 ~0.9 N m here).
     """
-    run = analysis.load_run(result.out / "bag")
+    run = tracking.load_run(result.out / "bag")
     return np.ptp(run.arm_effort[run.t - run.t[0] >= 0.5 * DURATION_S], axis=0)
 
 
@@ -92,7 +92,7 @@ def test_loss_and_latency_the_run_completes_finite_with_the_arm_bounded(lossy: R
         assert all(math.isfinite(v) for v in m[table].values()), table
     for q in ("q1_deg", "q2_deg", "q3_deg"):
         assert m["rmse_true"][q] < 10.0, q  # measured 5.3, 0.76, 0.60 deg
-    run = analysis.load_run(lossy.out / "bag")
+    run = tracking.load_run(lossy.out / "bag")
     assert np.isfinite(run.arm_effort).all() and np.isfinite(run.wheel_effort).all()
 
 

@@ -28,9 +28,9 @@ from pathlib import Path
 
 import yaml
 
-from mm_bringup.processes import run_processes
-from mm_bringup.run import execute
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.processes import run_processes
+from mm_bringup.orchestration.run import execute
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 
 SOAK_S = float(os.environ.get("MM_SOAK_S", "40"))
 COMPOSE = os.environ.get("MM_SOAK_COMPOSE", "0") == "1"

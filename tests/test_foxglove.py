@@ -33,9 +33,9 @@ from mm_bringup.testing import start_nodes, stop_nodes
 from mm_bringup.bag import message_definition
 from mm_bringup.nodes import message_class
 from mm_bringup.nodes.foxglove_view import TF_TOPIC, leads_with_stamp
-from mm_bringup.processes import find_executable
+from mm_bringup.orchestration.processes import find_executable
 from mm_bringup.testing import sensor_messages
-from mm_bringup.view_tf import JointTree
+from mm_bringup.view.tf import JointTree
 from mm_description import topics
 from mm_description.params import PAPER
 from mm_description.urdf import generate_urdf

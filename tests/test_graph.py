@@ -21,10 +21,10 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from mm_bringup.bag import bag_info
-from mm_bringup.graph import per_tick_topics
-from mm_bringup.processes import run_processes
-from mm_bringup.run import PHASES, analyse_bag, execute, main_run, summarize
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.graph import per_tick_topics
+from mm_bringup.orchestration.processes import run_processes
+from mm_bringup.orchestration.run import PHASES, analyse_bag, execute, main_run, summarize
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_description import topics as T
 
 DURATION_S = 3.0

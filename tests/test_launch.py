@@ -24,9 +24,9 @@ pytest.importorskip("launch_ros")
 from launch.launch_description_sources import get_launch_description_from_python_launch_file
 
 from mm_bringup.bag import bag_info
-from mm_bringup.graph import node_names
-from mm_bringup.launch_args import CONTROLLERS, PLANTS, REPLACEABLE, trajectory_names
-from mm_bringup.run import check_counts
+from mm_bringup.orchestration.graph import node_names
+from mm_bringup.orchestration.launch_args import CONTROLLERS, PLANTS, REPLACEABLE, trajectory_names
+from mm_bringup.orchestration.run_checks import check_counts
 from mm_sim.config import PRESET_NAMES
 
 LAUNCH_FILE = Path(__file__).resolve().parents[1] / "src/mm_bringup/mm_bringup/launch/experiment.launch.py"
@@ -220,7 +220,7 @@ VERDICT = re.compile(r"real-time verdict \(\w+\): (?P<status>within budget|degra
 @pytest.mark.parametrize("budget", ["on", "off"])
 def test_a_realtime_launch_ends_with_the_verdict_of_its_counts_and_its_exit_status(budget: str, ros_domain: int,
                                                                                   tmp_path: Path) -> None:
-    from mm_bringup.run_checks import FAILED, RealtimeVerdict, bridge_report
+    from mm_bringup.orchestration.run_checks import FAILED, RealtimeVerdict, bridge_report
 
     code, log = finish(start_launch(ros_domain, tmp_path, "duration_s:=1", "plant:=model", "realtime:=true",
                                     f"realtime_budget:={budget}", f"bag:={tmp_path / 'bag'}"), tmp_path)

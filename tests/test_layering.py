@@ -68,7 +68,7 @@ def test_the_study_engine_loads_no_ros() -> None:
     import subprocess
     import sys
 
-    code = ("import sys, mm_bringup.study.runner, mm_bringup.study.cli, mm_bringup.inprocess; "
+    code = ("import sys, mm_bringup.study.runner, mm_bringup.study.cli, mm_bringup.orchestration.inprocess; "
             f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({sorted(ROS_MODULES)!r})))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert done.stdout.strip() == "[]", done.stdout
@@ -144,7 +144,7 @@ def test_no_project_modules_import_each_other_in_a_cycle() -> None:
     """No module of src/ imports, through any chain of project modules, itself: what two modules both need lives
     in a third, lower one."""
     graph = _import_graph()
-    assert {"mm_bringup.run", "mm_bringup.nodes.supervisor", "mm_description.topics"} <= set(graph)
+    assert {"mm_bringup.orchestration.run", "mm_bringup.nodes.supervisor", "mm_description.topics"} <= set(graph)
     cycle = _cycle(graph)
     assert not cycle, f"an import cycle: {' -> '.join(cycle)}"
 

@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from mm_bringup import analysis, decode
+from mm_bringup.analysis import decode, tracking
 from mm_bringup.bag import BagWriter
-from mm_bringup.columns import read_topics
+from mm_bringup.analysis.columns import read_topics
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.params import PAPER
@@ -189,7 +189,7 @@ def test_a_gain_set_live_drives_the_next_tick_and_is_reported_and_a_bad_one_is_r
                        {"t_s": pytest.approx(t3, abs=1e-12), "node": NODE, "name": "K_dv", "old": [3.9, 0.09],
                         "new": [5.0, 0.2]}]
     assert json.loads(json.dumps(changes)) == changes  # metrics.json holds them as they are
-    assert analysis.format_gain_change(changes[0]) == f"t = {t1:.4f} s  {NODE}  kx: 1.5 -> 2.0"
+    assert tracking.format_gain_change(changes[0]) == f"t = {t1:.4f} s  {NODE}  kx: 1.5 -> 2.0"
 
 
 def test_gains_are_taken_as_ros_users_type_them_and_described_as_checked(peer: GainPeer) -> None:
@@ -220,22 +220,22 @@ def test_gains_are_taken_as_ros_users_type_them_and_described_as_checked(peer: G
             assert "kx" in reason, reason
 
 
-def _still_run(n: int, gain_changes: list[dict[str, Any]]) -> analysis.RunData:
+def _still_run(n: int, gain_changes: list[dict[str, Any]]) -> tracking.RunData:
     """A run of `n` ticks at rest on the reference (all errors zero) with the given gain changes."""
     z = np.zeros
-    return analysis.RunData(t=np.arange(n) * 0.002, gt_odom=z((n, 5)), odom=z((n, 5)), gt_joints=z((n, 15)),
+    return tracking.RunData(t=np.arange(n) * 0.002, gt_odom=z((n, 5)), odom=z((n, 5)), gt_joints=z((n, 15)),
                             joints=z((n, 15)), ref_platform=z((n, 7)), ref_arm=z((n, 9)), V_des=z((n, 7)),
                             ee_des=z((n, 3)), wheel_effort=z((n, 2)), arm_effort=z((n, 3)), gain_changes=gain_changes)
 
 
 def test_metrics_and_report_list_the_gain_changes_only_when_there_are_some(tmp_path: Path) -> None:
     change = {"t_s": 0.004, "node": NODE, "name": "kx", "old": 1.5, "new": 2.0}
-    metrics = analysis.compute_metrics(_still_run(10, [change]))
+    metrics = tracking.compute_metrics(_still_run(10, [change]))
     assert metrics["gain_changes"] == [change]
-    analysis.write_report(metrics, tmp_path / "report.md")
+    tracking.write_report(metrics, tmp_path / "report.md")
     assert f"t = 0.0040 s  {NODE}  kx: 1.5 -> 2.0" in (tmp_path / "report.md").read_text(encoding="utf-8")
 
-    quiet = analysis.compute_metrics(_still_run(10, []))
+    quiet = tracking.compute_metrics(_still_run(10, []))
     assert "gain_changes" not in quiet
-    analysis.write_report(quiet, tmp_path / "quiet.md")
+    tracking.write_report(quiet, tmp_path / "quiet.md")
     assert "Gain changes" not in (tmp_path / "quiet.md").read_text(encoding="utf-8")

@@ -21,7 +21,7 @@ import pytest
 
 from mm_bringup.testing import STOP_TIMEOUT_S, stack_dump, start_nodes
 
-from mm_bringup.processes import find_executable
+from mm_bringup.orchestration.processes import find_executable
 
 READY_TIMEOUT_S = 60.0  # a failure bound for start-up, never a timing assertion
 #: executable, extra parameters, the log line that says it is up

@@ -1,10 +1,10 @@
 """Real-time mode under load (`mm run --realtime` with busy-loop processes hogging the CPU).
 
 Claims: the verdict on the stale-command and missed-deadline shares states the measured shares and sets the exit
-status (mm_bringup.run_checks), on a fast machine as on a slow one; the plant follows the wall clock, it never waits
-for a late loop (it falls behind only by what computing it costs beyond real time, on a CPU too slow for it); every
-tick is either published or counted as missed; every message the bridge published is in the bag or counted as lost
-(metrics.json ``lost``). Behaviour, not speed: how many ticks are late depends on the machine, the consistency of
+status (mm_bringup.orchestration.run_checks), on a fast machine as on a slow one; the plant follows the wall clock, it
+never waits for a late loop (it falls behind only by what computing it costs beyond real time, on a CPU too slow for
+it); every tick is either published or counted as missed; every message the bridge published is in the bag or counted as
+lost (metrics.json ``lost``). Behaviour, not speed: how many ticks are late depends on the machine, the consistency of
 the counts does not.
 """
 
@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 from mm_bringup.bag import bag_info
-from mm_bringup.run import PUBLISHED, bridge_report, execute
-from mm_bringup.run_checks import DEGRADED, FAILED, WITHIN, RealtimeVerdict
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.run import execute
+from mm_bringup.orchestration.run_checks import DEGRADED, FAILED, PUBLISHED, WITHIN, RealtimeVerdict, bridge_report
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_control.registry import DEFAULT
 from mm_description import topics as T
 
@@ -114,7 +114,7 @@ def _bag(path: Path, *, clock: int, joint_states: int, published: int) -> Path:
 
 
 def test_messages_the_recorder_lost_are_counted_per_topic_and_fail_a_lockstep_run(tmp_path: Path) -> None:
-    from mm_bringup.run import check_counts, losses
+    from mm_bringup.orchestration.run_checks import check_counts, losses
 
     bag = _bag(tmp_path / "bag", clock=10, joint_states=7, published=10)
     report = bridge_report(bag)

@@ -31,9 +31,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from mm_bringup.bag import BagDamagedError, BagWriter, QosProfile, bag_info, read_messages, recover
-from mm_bringup.graph import per_tick_topics
+from mm_bringup.orchestration.graph import per_tick_topics
 from mm_bringup.nodes import message_class
-from mm_bringup.run import check_counts
+from mm_bringup.orchestration.run_checks import check_counts
 from mm_bringup.testing import start_nodes, stop_nodes
 from mm_description import topics
 from mm_description.topics import Durability, Topic
@@ -522,8 +522,8 @@ def test_a_stray_writer_on_a_command_topic_fails_the_end_of_run_checks_of_mm_run
         ros: Ros, tmp_path: Path) -> None:
     """The launch's graph (recorder with exit_at_run_end) beside a node outside it that holds a writer on the wheel
     effort topic: the run ends as usual, the counts alone do not see it, the shared checks name the topic."""
-    from mm_bringup.launch_args import LaunchPlan, end_of_run
-    from mm_bringup.run_checks import check_run
+    from mm_bringup.orchestration.launch_args import LaunchPlan, end_of_run
+    from mm_bringup.orchestration.run_checks import check_run
 
     stray = ros.node.create_publisher(JointState, topics.WHEEL_EFFORT.name, _qos(topics.WHEEL_EFFORT))
     bag = tmp_path / "bag"

@@ -1,6 +1,6 @@
 """The simulated robot and the controllers' model, set apart end to end (`mm run --robot/--model`).
 
-- every parameter a node declares is in mm_bringup.graph's list, which `mm run` checks --param against;
+- every parameter a node declares is in mm_bringup.orchestration.graph's list, which `mm run` checks --param against;
 - a bad override or an undeclared --param exits 2 before any node starts, naming the nearest key;
 - d = 0.05 (eq. 14) in plant, generator and controllers: V3 (eq. 38) from truth never increases on the
   exact-model plant, and params.yaml, run.json and metrics.json record robot and model apart.
@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import yaml
 
-from mm_bringup import analysis
-from mm_bringup.graph import declared_parameters
-from mm_bringup.run import execute
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.analysis import tracking
+from mm_bringup.orchestration.graph import declared_parameters
+from mm_bringup.orchestration.run import execute
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_control.gains import load_gains
 from mm_description.params import from_dict
 
@@ -109,8 +109,8 @@ def test_d_005_end_to_end_V3_never_increases_on_the_exact_model_plant(tmp_path: 
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     for doc in (info, metrics):
         assert doc["robot"]["d"] == doc["model"]["d"] == 0.05
-    run = analysis.load_run(tmp_path / "run" / "bag")
-    V3 = analysis.lyapunov_series(run, K=load_gains().arm.K, params=from_dict(info["robot"]))["V3"]
+    run = tracking.load_run(tmp_path / "run" / "bag")
+    V3 = tracking.lyapunov_series(run, K=load_gains().arm.K, params=from_dict(info["robot"]))["V3"]
     assert np.isfinite(V3).all() and len(V3) == 500
     assert np.all(np.diff(V3) <= 0.0), f"largest increase {np.diff(V3).max():.3g} J"
     assert V3[-1] < 0.1 * V3[0]

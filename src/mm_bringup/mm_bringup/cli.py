@@ -35,9 +35,9 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    """`mm run`: the experiment end to end (see mm_bringup.run)."""
-    from mm_bringup.run import main_run
-    from mm_bringup.run_config import RunOptions
+    """`mm run`: the experiment end to end (see mm_bringup.orchestration.run)."""
+    from mm_bringup.orchestration.run import main_run
+    from mm_bringup.orchestration.run_config import RunOptions
 
     options = RunOptions(
         controller=args.controller, trajectory=args.trajectory, hardware=args.hardware, gains=args.gains,
@@ -66,8 +66,8 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     """`mm analyze BAG`: metrics, report and figures from a recorded bag."""
-    from mm_bringup.analysis import PAPER_RMSE, format_table, paper_marks
-    from mm_bringup.run import analyse_bag
+    from mm_bringup.analysis.tracking import PAPER_RMSE, format_table, paper_marks
+    from mm_bringup.orchestration.run import analyse_bag
 
     bag = Path(args.bag)
     beside = bag.parent if (bag.parent / "run.json").exists() else bag.parent / "analysis"
@@ -109,7 +109,7 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     """`mm compare RUN_OR_BAG ...`: Tables II-III side by side, with the paper's values."""
-    from mm_bringup.compare import compare_main
+    from mm_bringup.analysis.compare import compare_main
 
     return compare_main(args.runs, out=args.out, labels=args.label or (), fmt=args.format, figure=args.figure)
 
@@ -122,7 +122,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _port(text: str) -> int:
-    """A TCP port number from the command line (its range is checked by mm_bringup.run_config.prepare)."""
+    """A TCP port number from the command line (its range is checked by mm_bringup.orchestration.run_config.prepare)."""
     try:
         return int(text)
     except ValueError:
@@ -136,10 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run the paper's experiment end to end (all nodes, lockstep, recorded)")
     from mm_control.registry import DEFAULT, names  # the allowed values' one source (also the launch's)
     from mm_sim.config import PRESET_NAMES
-    from mm_bringup.view_config import PARAMETERS as VIEW
+    from mm_bringup.view.config import PARAMETERS as VIEW
     from mm_sim.bridge_config import PARAMETERS as BRIDGE
     from mm_sim.plant import PlantKind
-    from mm_bringup.run_checks import BUDGET_CHOICES, FAILING_SHARE
+    from mm_bringup.orchestration.run_checks import BUDGET_CHOICES, FAILING_SHARE
 
     run.add_argument("--controller", default=DEFAULT, metavar="NAME",
                      help=f"a registered controller: {' | '.join(names())} (default: {DEFAULT}; `mm controllers` "

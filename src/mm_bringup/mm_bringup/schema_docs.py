@@ -24,8 +24,8 @@ COMMAND = "python -m mm_bringup.schema_docs"
 
 def _schemas() -> dict[str, tuple[str, Schema]]:
     """Node name -> (README path relative to the repository, its schema)."""
-    from mm_bringup.recorder_config import PARAMETERS as RECORDER  # noqa: PLC0415
-    from mm_bringup.view_config import PARAMETERS as VIEW  # noqa: PLC0415
+    from mm_bringup.orchestration.recorder_config import PARAMETERS as RECORDER  # noqa: PLC0415
+    from mm_bringup.view.config import PARAMETERS as VIEW  # noqa: PLC0415
     from mm_control.gains import node_parameters  # noqa: PLC0415
     from mm_control.parameters import schemas as control_schemas  # noqa: PLC0415
     from mm_control.registry import node_owner  # noqa: PLC0415

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from mm_bringup.analysis import (METRIC_KEYS, AnalysisError, compute_metrics, format_table, load_run,
-                                 tracking_errors, uncovered, write_report)
+from mm_bringup.analysis.tracking import (METRIC_KEYS, AnalysisError, compute_metrics, format_table, load_run,
+                                          tracking_errors, uncovered, write_report)
 from mm_bringup.bag import BagWriter
 from mm_description import topics as T
 
@@ -108,7 +108,7 @@ def test_rmse_reproduces_the_known_errors(synthetic_bag: Path) -> None:
 
 
 def test_heading_error_is_wrapped() -> None:
-    from mm_bringup.analysis import wrap_angle
+    from mm_bringup.analysis.tracking import wrap_angle
 
     assert wrap_angle(np.array([2 * math.pi - 0.1]))[0] == pytest.approx(-0.1)
 
@@ -314,7 +314,7 @@ def test_lyapunov_series_equals_the_per_tick_products_bit_for_bit(graph_like_bag
     """V1, V2, V3 (eq. 38-39) from the stacked products equal the products of one tick at a time."""
     import pinocchio as pin
 
-    from mm_bringup.analysis import lyapunov_series
+    from mm_bringup.analysis.tracking import lyapunov_series
     from mm_description import kinematics as kin
     from mm_description.dynamics import Model
     from mm_description.params import PAPER
@@ -344,7 +344,7 @@ def test_lyapunov_series_uses_the_arm_K_in_force_at_each_tick_after_a_live_chang
     first tick computed with it; the platform controller's K, or another arm gain, does not."""
     from dataclasses import replace
 
-    from mm_bringup.analysis import lyapunov_series
+    from mm_bringup.analysis.tracking import lyapunov_series
 
     run = load_run(graph_like_bag)
     K0, K1 = np.diag([17.5, 25.0, 15.2]), np.diag([5.0, 6.0, 7.0])

@@ -40,7 +40,7 @@ from mm_bringup.bag import (
     recover,
     type_description_hash,
 )
-from mm_bringup.columns import read_topics
+from mm_bringup.analysis.columns import read_topics
 from mm_description import topics
 from mm_description.errors import MmError
 

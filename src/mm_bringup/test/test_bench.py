@@ -8,7 +8,7 @@ import numpy as np
 
 from mm_control import registry
 from mm_bringup.bench import Row, bench_inprocess, bench_laws, bench_physics, format_rows, machine
-from mm_bringup.inprocess import InProcessLoop
+from mm_bringup.orchestration.inprocess import InProcessLoop
 
 
 def test_physics_and_in_process_rows_are_positive_numbers() -> None:
@@ -92,7 +92,7 @@ def test_floor_chain_runs_its_ticks_per_node_and_composed() -> None:
 
 def test_floor_nodes_use_the_graphs_topics() -> None:
     from mm_bringup.bench.floor_node import ROLES, inputs, outputs
-    from mm_bringup.graph import per_tick_topics
+    from mm_bringup.orchestration.graph import per_tick_topics
 
     published = {t for role in ROLES for t in outputs(role)}
     assert published == set(per_tick_topics("decentralized"))

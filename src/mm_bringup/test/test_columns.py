@@ -1,4 +1,4 @@
-"""mm_bringup.columns reads stacked CDR messages exactly as rosbags' general decoder reads each one.
+"""mm_bringup.analysis.columns reads stacked CDR messages exactly as rosbags' general decoder reads each one.
 
 Messages are serialized with rosbags, whose bytes equal the recorder's (Fast CDR, received raw)
 for every per-tick topic of this graph: a 40 s bag re-serialized by rosbags is byte-identical.
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from mm_bringup.columns import (
+from mm_bringup.analysis.columns import (
     CdrLayoutError,
     MessageColumns,
     Stack,

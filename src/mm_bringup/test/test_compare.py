@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from mm_bringup import analysis
+from mm_bringup.analysis import tracking
 from mm_bringup.cli import main
-from mm_bringup.compare import (WIDTH, column_names, differences, format_csv, format_markdown, format_text,
-                                load_runs, parse_labels, write_figure)
+from mm_bringup.analysis.compare import (WIDTH, column_names, differences, format_csv, format_markdown, format_text,
+                                         load_runs, parse_labels, write_figure)
 
 
 def _info(**kw: object) -> dict[str, object]:
@@ -28,8 +28,8 @@ def _write_run(folder: Path, info: dict[str, object], rmse: float, duration_s: f
     """A run directory as `mm run` leaves it: metrics.json (RMSE `rmse` in every metric) and run.json."""
     folder.mkdir(parents=True)
     metrics = {k: info[k] for k in ("controller", "trajectory", "hardware", "plant")}
-    metrics |= {"duration_s": duration_s, "rmse_true": {k: rmse for k in analysis.METRIC_KEYS},
-                "rmse_measured": {k: rmse for k in analysis.METRIC_KEYS}}
+    metrics |= {"duration_s": duration_s, "rmse_true": {k: rmse for k in tracking.METRIC_KEYS},
+                "rmse_measured": {k: rmse for k in tracking.METRIC_KEYS}}
     (folder / "metrics.json").write_text(json.dumps(metrics), encoding="utf-8")
     (folder / "run.json").write_text(json.dumps({**info, "domain_id": 42}), encoding="utf-8")
     return folder
@@ -82,7 +82,7 @@ def test_three_runs_with_differing_settings_fit_in_the_width(three_runs: list[st
                       "paper:decentralized", "paper:computed_torque"]
     q3 = next(line.split() for line in lines if line.startswith("q3_deg"))
     assert q3[1:4] == ["0.1000", "0.0200", "3.0000*"]  # the 10 s run does not reach the 20-40 s window
-    assert q3[4:] == [f"{analysis.PAPER_RMSE[c]['q3_deg']:.4f}" for c in ("decentralized", "computed_torque")]
+    assert q3[4:] == [f"{tracking.PAPER_RMSE[c]['q3_deg']:.4f}" for c in ("decentralized", "computed_torque")]
     legend = text[text.index("Runs (folder"):]
     for folder in three_runs:
         assert folder in legend
@@ -107,7 +107,7 @@ def test_markdown_and_csv_hold_the_same_table(three_runs: list[str]) -> None:
     assert [r["name"] for r in records] == ["decentralized-1", "decentralized-2", "ct", "paper:decentralized",
                                             "paper:computed_torque"]
     assert float(records[2]["q3_deg"]) == 3.0 and records[2]["control_rate_hz"] == "250"
-    assert float(records[3]["q1_deg"]) == analysis.PAPER_RMSE["decentralized"]["q1_deg"]
+    assert float(records[3]["q1_deg"]) == tracking.PAPER_RMSE["decentralized"]["q1_deg"]
     assert records[1]["seed"] == "3" and records[3]["seed"] == ""
     assert float(records[2]["recorded_s"]) == 9.998 and records[2]["duration_s"] == "10"
 

@@ -1,4 +1,4 @@
-"""mm_bringup.figures: thinned curves keep what a pixel column shows; every figure is written, the same
+"""mm_bringup.analysis.figures: thinned curves keep what a pixel column shows; every figure is written, the same
 pixels whether drawn in worker processes or in this one; a worker's failure reaches the caller."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from mm_bringup import figures
-from mm_bringup.analysis import RunData
-from mm_bringup.figures import FigureError, thin, thin_indices, write_figures
+from mm_bringup.analysis import figures
+from mm_bringup.analysis.tracking import RunData
+from mm_bringup.analysis.figures import FigureError, thin, thin_indices, write_figures
 
 needs_fork = pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="no fork on this platform")
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from mm_bringup.graph import node_names
-from mm_bringup.launch_args import DEFAULTS, plan
-from mm_bringup.run_config import RunOptions, prepare
+from mm_bringup.orchestration.graph import node_names
+from mm_bringup.orchestration.launch_args import DEFAULTS, plan
+from mm_bringup.orchestration.run_config import RunOptions, prepare
 from mm_description.errors import ConfigError
 from mm_sim.config import PRESET_NAMES
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mm_bringup.inprocess import InProcessLoop
+from mm_bringup.orchestration.inprocess import InProcessLoop
 from mm_sim.model_plant import PHYSICS_RATE_HZ
 
 SECONDS = 2.0

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from mm_bringup.processes import (NodeSpec, ProcessError, ProcessGroup, parent_death_signal, ros_environment,
-                                  run_processes)
+from mm_bringup.orchestration.processes import (NodeSpec, ProcessError, ProcessGroup, parent_death_signal,
+                                                ros_environment, run_processes)
 
 
 def _script(tmp_path: Path, name: str, body: str) -> str:
@@ -89,7 +89,7 @@ def test_a_node_gets_sigterm_when_its_supervisor_is_killed(tmp_path: Path) -> No
                     "signal.signal(signal.SIGTERM, lambda *_: (print('got SIGTERM', flush=True), sys.exit(0)))\n"
                     "print('ready', flush=True)\ntime.sleep(60)")
     supervisor = _script(tmp_path, "supervisor", "import os, sys, time\nfrom pathlib import Path\n"
-                         "from mm_bringup.processes import NodeSpec, ProcessGroup\n"
+                         "from mm_bringup.orchestration.processes import NodeSpec, ProcessGroup\n"
                          "group = ProcessGroup(env=dict(os.environ), log_dir=Path(sys.argv[2]))\n"
                          "group.start(NodeSpec(name='child', executable=sys.argv[1]))\ntime.sleep(60)")
     log = tmp_path / "logs" / "child.log"

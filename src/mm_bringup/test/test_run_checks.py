@@ -1,4 +1,5 @@
-"""The end-of-run checks shared by `mm run` and the launch file (mm_bringup.run_checks), on bags written here."""
+"""The end-of-run checks shared by `mm run` and the launch file (mm_bringup.orchestration.run_checks), on bags written
+here."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mm_bringup.inprocess import ROW_COLUMNS, rows_run_data, run_data_rows
-from mm_bringup.launch_args import LaunchPlan, end_of_run
-from mm_bringup.run_checks import (BUDGET_SHARE, DEGRADED, FAILED, FAILING_SHARE, PUBLISHED, WITHIN, RealtimeVerdict,
-                                   check_run, divergence, extra_publishers, parse_budget)
+from mm_bringup.orchestration.inprocess import ROW_COLUMNS, rows_run_data, run_data_rows
+from mm_bringup.orchestration.launch_args import LaunchPlan, end_of_run
+from mm_bringup.orchestration.run_checks import (BUDGET_SHARE, DEGRADED, FAILED, FAILING_SHARE, PUBLISHED, WITHIN,
+                                                 RealtimeVerdict, check_run, divergence, extra_publishers, parse_budget)
 from mm_description import topics as T
 from mm_description.errors import ConfigError
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from mm_bringup.run_checks import loop_times
+from mm_bringup.orchestration.run_checks import loop_times
 from mm_description import topics as T
 
 

@@ -1,4 +1,4 @@
-"""The view's tf of the URDF (mm_bringup.view_tf): joint motions about their axes, and the frames composed from
+"""The view's tf of the URDF (mm_bringup.view.tf): joint motions about their axes, and the frames composed from
 the URDF place the end effector where the project's forward kinematics does."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from mm_bringup.view_tf import JointTree, Transform
+from mm_bringup.view.tf import JointTree, Transform
 from mm_description.errors import ConfigError
 from mm_description.kinematics import end_effector
 from mm_description.params import PAPER

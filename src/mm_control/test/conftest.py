@@ -4,7 +4,7 @@ The plant is mm_description's constrained forward dynamics, Model.forward_dynami
 classical RK4 on the state (q, nu), nu = [v, w, q_r_dot]. The control law is evaluated at every RK
 stage (continuous-time control, as the paper's analysis of eq. 44 assumes), or once per step and held
 (`hold=True`). The run of the graph and of the studies is the sampled loop of
-:class:`mm_bringup.inprocess.InProcessLoop`; this rig exists because the paper's identities hold for
+:class:`mm_bringup.orchestration.inprocess.InProcessLoop`; this rig exists because the paper's identities hold for
 continuous-time control only, which a sampled loop approximates to O(dt).
 """
 

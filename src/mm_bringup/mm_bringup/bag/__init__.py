@@ -4,7 +4,7 @@ A bag is a directory ``DIR/`` of ``DIR/<name>_0.mcap`` (``_1``, ... once it spli
 (rosbag2 metadata version 8) that ``ros2 bag``, Foxglove and ``rosbags`` open (docs/design.md, "Recording").
 Modules: :mod:`.writer` (``mcap.writer``), :mod:`.reader` (``mcap.reader``), :mod:`.recovery`, :mod:`.metadata`
 (definitions, QoS with ``rosbags.interfaces`` enums, ``metadata.yaml``). This is the public API; nothing outside
-the package imports its modules. The analysis's column reader is :mod:`mm_bringup.columns`.
+the package imports its modules. The analysis's column reader is :mod:`mm_bringup.analysis.columns`.
 """
 
 from mm_bringup.bag.errors import BagDamagedError, BagError, BagExistsError, BagUsageError, MessageDefinitionError

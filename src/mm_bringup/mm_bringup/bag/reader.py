@@ -1,7 +1,7 @@
 """Reading a finalized bag: every message in log-time order, on the ``mcap`` reader. Times in [ns].
 
 :func:`finalized` opens one of its MCAP files with its summary (the analysis's column reader,
-:mod:`mm_bringup.columns`, reads the chunks from there).
+:mod:`mm_bringup.analysis.columns`, reads the chunks from there).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ the core count and the git commit); the groups are the functions of :data:`rows.
 - ``physics``: the bare PyBullet plant stepped with constant torques (no controllers, no ROS);
   ``physics model``: the exact-model plant (:mod:`mm_sim.model_plant`) at its own step, against PyBullet;
 - ``law:*``: per-tick cost of each law on the states of an in-process run, median and p99;
-- ``in-process``, ``in-process model``: :class:`mm_bringup.inprocess.InProcessLoop` on each plant, against
+- ``in-process``, ``in-process model``: :class:`mm_bringup.orchestration.inprocess.InProcessLoop` on each plant, against
   the sum of its parts (bare plant + ``law:<default controller>`` + ``law:reference`` medians);
 - ``floor``, ``floor composed``: the same chain of nodes, topics, types and QoS doing no work
   (:mod:`floor`), a process per node and in one process;

@@ -19,8 +19,8 @@ class AnalysisTiming:
     """`mm analyze` on one bag. `messages`: all messages of the bag; `bag_bytes`: its size [B].
 
     `total_s`, `total_cpu_s`: wall and CPU time (figure workers included) of
-    :func:`mm_bringup.run.analyse_bag` [s], figures included. Then its two paths, each run again on its own
-    [s, wall]: `metrics_s` loads the bag and writes metrics.json and report.md (Lyapunov values included),
+    :func:`mm_bringup.orchestration.run.analyse_bag` [s], figures included. Then its two paths, each run again on its
+    own [s, wall]: `metrics_s` loads the bag and writes metrics.json and report.md (Lyapunov values included),
     `figures_s` writes the figures.
     """
 
@@ -37,7 +37,7 @@ def bench_analysis(bag: Path, out: Path) -> AnalysisTiming:
 
     Not in the bench's own process: that one has imported everything and still holds the native
     threads of the graph runs' DDS participants, under which the figures' worker processes are not
-    forked (:func:`mm_bringup.run.analyse_bag`)."""
+    forked (:func:`mm_bringup.orchestration.run.analyse_bag`)."""
     code = ("import json, sys; from dataclasses import asdict; from pathlib import Path; "
             "from mm_bringup.bench.analysis import time_analysis; "
             "print(json.dumps(asdict(time_analysis(Path(sys.argv[1]), Path(sys.argv[2])))))")
@@ -55,14 +55,15 @@ def _cpu_s() -> float:
 
 
 def time_analysis(bag: Path, out: Path) -> AnalysisTiming:
-    """Time `mm analyze` (:func:`mm_bringup.run.analyse_bag`) on `bag`, then its metrics and figures paths apart.
+    """Time `mm analyze` (:func:`mm_bringup.orchestration.run.analyse_bag`) on `bag`, then its metrics and figures paths
+    apart.
 
-    The paths are those of ``analyse_bag``: :func:`~mm_bringup.analysis.load_run`, the Lyapunov series
+    The paths are those of ``analyse_bag``: :func:`~mm_bringup.analysis.tracking.load_run`, the Lyapunov series
     with the run's gains (run.json beside the bag), metrics and report; then
-    :func:`~mm_bringup.figures.write_figures` on the loaded run. Outputs go under `out`.
+    :func:`~mm_bringup.analysis.figures.write_figures` on the loaded run. Outputs go under `out`.
     """
     from mm_bringup.bag import bag_info
-    from mm_bringup.run import analyse_bag
+    from mm_bringup.orchestration.run import analyse_bag
 
     info = bag_info(bag)
     messages = sum(info.counts.values())
@@ -71,8 +72,8 @@ def time_analysis(bag: Path, out: Path) -> AnalysisTiming:
     analyse_bag(bag, out)  # imports matplotlib and Pinocchio inside the timing, as `mm analyze`
     total_s, total_cpu_s = time.perf_counter() - wall, _cpu_s() - cpu
 
-    from mm_bringup import analysis
-    from mm_bringup.figures import write_figures
+    from mm_bringup.analysis import tracking
+    from mm_bringup.analysis.figures import write_figures
     from mm_control.gains import load_gains
 
     try:
@@ -82,13 +83,13 @@ def time_analysis(bag: Path, out: Path) -> AnalysisTiming:
     alone = out / "paths-alone"
     alone.mkdir(parents=True, exist_ok=True)
     wall = time.perf_counter()
-    run = analysis.load_run(bag)
+    run = tracking.load_run(bag)
     lyap = None
     if bool(np.isfinite(run.V_des[:, 3]).any()):
-        lyap = analysis.lyapunov_series(run, K=load_gains(run_info.get("gains")).arm.K)
-    metrics = analysis.compute_metrics(run, info=run_info, V3=None if lyap is None else lyap["V3"])
-    analysis.write_metrics(metrics, alone / "metrics.json")
-    analysis.write_report(metrics, alone / "report.md")
+        lyap = tracking.lyapunov_series(run, K=load_gains(run_info.get("gains")).arm.K)
+    metrics = tracking.compute_metrics(run, info=run_info, V3=None if lyap is None else lyap["V3"])
+    tracking.write_metrics(metrics, alone / "metrics.json")
+    tracking.write_report(metrics, alone / "report.md")
     metrics_s = time.perf_counter() - wall
     wall = time.perf_counter()
     write_figures(run, alone / "figures", controller=str(metrics["controller"]),

@@ -36,7 +36,7 @@ class GraphRun:
     messages: int
     ticks: int
     failures: tuple[str, ...]
-    verdict: str = ""  # real time: the verdict (mm_bringup.run_checks: within budget | degraded | failed)
+    verdict: str = ""  # real time: the verdict (mm_bringup.orchestration.run_checks: within budget | degraded | failed)
 
 
 def run_graph(rate_hz: float, duration_s: float, out: Path, *, realtime: bool = False, compose: bool = False
@@ -44,7 +44,8 @@ def run_graph(rate_hz: float, duration_s: float, out: Path, *, realtime: bool = 
     """The `mm run` graph (recorder included; `compose`: in one process) for `duration_s` of sim time at
     `rate_hz`, not analysed."""
     from mm_bringup.bag import bag_info
-    from mm_bringup.run import RunOptions, execute, prepare
+    from mm_bringup.orchestration.run import execute
+    from mm_bringup.orchestration.run_config import RunOptions, prepare
 
     prepared = prepare(RunOptions(duration_s=duration_s, control_rate_hz=rate_hz, out=out, realtime=realtime,
                                   progress=False, analyse=False, compose=compose))
@@ -62,7 +63,7 @@ def realtime_row(g: GraphRun, duration_s: float) -> tuple[float, str, str]:
     detail: ticks missed and stale, jitter p50/p99 [us] against the due times, published states, bag losses, the
     real-time verdict), from the bridge's final /diagnostics (mm_sim.realtime, mm_sim.loop_stats) and the bag's
     counts. A verdict past the budget is the row's FAILED, as any failure of the run."""
-    from mm_bringup.run import bridge_report, losses
+    from mm_bringup.orchestration.run_checks import bridge_report, losses
 
     bag = g.out / "bag"
     r = bridge_report(bag)

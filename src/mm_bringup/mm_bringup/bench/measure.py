@@ -50,7 +50,7 @@ def bench_physics(rate_hz: float, ticks: int, *, plant: str = "pybullet", physic
 def bench_inprocess(rate_hz: float, ticks: int, *, plant: str = "pybullet", physics_rate_hz: float | None = None
                     ) -> tuple[float, float]:
     """(us per control tick, RTF) of the in-process closed loop at `rate_hz` [Hz] on `plant` at `physics_rate_hz`."""
-    from mm_bringup.inprocess import InProcessLoop
+    from mm_bringup.orchestration.inprocess import InProcessLoop
 
     rates = {} if physics_rate_hz is None else {"physics_rate_hz": physics_rate_hz}  # None: the bridge's default
     loop = InProcessLoop(control_rate_hz=rate_hz, plant=plant, **rates)
@@ -70,7 +70,7 @@ def bench_laws(ticks: int) -> dict[str, list[float]]:
     ``reference`` the trajectory bloc (IK). Then one tick of every registered controller, all its nodes in
     process (:meth:`ControllerSpec.compose`, model included), under its registered name.
     """
-    from mm_bringup.inprocess import InProcessLoop
+    from mm_bringup.orchestration.inprocess import InProcessLoop
     from mm_control.arm import arm_errors, arm_torque
     from mm_control.decentralized import paper_gains
     from mm_control.platform import kinematic_control, platform_torque

@@ -3,15 +3,15 @@
     ros2 launch mm_bringup experiment.launch.py controller:=computed_torque hardware:=ideal
 
 Arguments: see ARGUMENTS (``ros2 launch mm_bringup experiment.launch.py --show-args``); they are
-validated by :func:`mm_bringup.launch_args.plan` before any node starts (an unknown value fails the
+validated by :func:`mm_bringup.orchestration.launch_args.plan` before any node starts (an unknown value fails the
 launch with a message listing the allowed ones). Gains, initial state and duration are those of
 `mm run` (mm_control's ``config/gains.yaml``; the trajectory's length when ``duration_s`` is 0).
 
 End and failure (docs/graph.md, "ros2 launch"): the bridge exits 0 once it has stepped the run, the
 recorder once its bag holds every tick of it (``exit_at_run_end``), finalized; both exits (the bridge's
 alone when ``record`` is false) end the run. The bag is then checked as `mm run` checks it
-(:func:`mm_bringup.launch_args.end_of_run`: counts per tick, lost messages, a second writer on a topic, the
-real-time verdict, a divergence): the launch shuts down, exit status 0 ("run complete"), or 1 naming each
+(:func:`mm_bringup.orchestration.launch_args.end_of_run`: counts per tick, lost messages, a second writer on a topic,
+the real-time verdict, a divergence): the launch shuts down, exit status 0 ("run complete"), or 1 naming each
 failure. Any node that exits otherwise fails the launch: the node and its exit code are logged, the launch
 shuts down and exits 1. With
 ``record`` on, the bridge's first tick waits for the recorder (``wait_for_recorder``), so a recorder
@@ -33,9 +33,9 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-from mm_bringup.launch_args import (CONTROLLERS, DEFAULTS, HARDWARE_PRESETS, OBSERVERS, PLANTS, REPLACEABLE,
-                                    LaunchPlan, end_of_run, one_of, plan, trajectory_names)
-from mm_bringup.run_checks import BUDGET_CHOICES, FAILING_SHARE
+from mm_bringup.orchestration.launch_args import (CONTROLLERS, DEFAULTS, HARDWARE_PRESETS, OBSERVERS, PLANTS,
+                                                  REPLACEABLE, LaunchPlan, end_of_run, one_of, plan, trajectory_names)
+from mm_bringup.orchestration.run_checks import BUDGET_CHOICES, FAILING_SHARE
 
 ARGUMENTS = {
     "controller": (DEFAULTS["controller"], f"control strategy: {one_of(CONTROLLERS)}"),
@@ -67,7 +67,7 @@ class NodeFailed(RuntimeError):
 
 
 class RunFailed(RuntimeError):
-    """The run's bag failed a check of `mm run` (mm_bringup.launch_args.end_of_run)."""
+    """The run's bag failed a check of `mm run` (mm_bringup.orchestration.launch_args.end_of_run)."""
 
 
 def _fail_with(error: RuntimeError):  # noqa: ANN202 - an OpaqueFunction's function

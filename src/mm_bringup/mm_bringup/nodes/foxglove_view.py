@@ -21,7 +21,7 @@ client subscribes to it, so a Foxglove that connects late still gets the URDF.
 
 One more channel, :data:`TF_TOPIC` (``foxglove.FrameTransforms``, the SDK's own schema and protobuf encoding),
 carries what robot_state_publisher and the odometry would put on tf, computed by
-:class:`mm_bringup.view_tf.JointTree` from the URDF received: ``odom`` -> ``base_link`` from each ``/odom``,
+:class:`mm_bringup.view.tf.JointTree` from the URDF received: ``odom`` -> ``base_link`` from each ``/odom``,
 every movable joint from each ``/joint_states`` (log time the message's stamp), and the fixed joints once per
 subscribing client and per URDF (log time the latest ``/clock``). Nothing is decoded while no client
 subscribes to it. The ROS graph has no /tf: bags hold the contract only.
@@ -31,7 +31,7 @@ its readers are keep-last, so a view that falls behind loses its oldest samples 
 never wait; a message goes out only while a client subscribes to its topic, and the server drops a
 slow client's oldest messages rather than wait (``message_backlog_size``).
 
-Parameters (read at start, read-only): :data:`mm_bringup.view_config.PARAMETERS` (``port``, ``host``),
+Parameters (read at start, read-only): :data:`mm_bringup.view.config.PARAMETERS` (``port``, ``host``),
 tabled in the package README; ``use_sim_time`` defaults to true for this node.
 Exit status: 0 when stopped by SIGINT/SIGTERM, 2 on a bad parameter or a port that cannot be bound.
 """
@@ -52,8 +52,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from mm_bringup.bag import message_definition
 from mm_bringup.nodes import message_class
-from mm_bringup.view_config import NODE_NAME, PARAMETERS
-from mm_bringup.view_tf import JointTree, Transform
+from mm_bringup.view.config import NODE_NAME, PARAMETERS
+from mm_bringup.view.tf import JointTree, Transform
 from mm_description import topics
 from mm_description.errors import ConfigError
 from mm_description.nodes.parameters import declare_schema

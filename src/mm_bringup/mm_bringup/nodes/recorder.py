@@ -25,7 +25,7 @@ Topics:
   recorded), ``messages_total``, ``messages_flushed`` (on disk), ``log_time_ns``, ``files`` (MCAP
   files so far), ``output``.
 
-Parameters (read at start, read-only): :data:`mm_bringup.recorder_config.PARAMETERS`, tabled in the
+Parameters (read at start, read-only): :data:`mm_bringup.orchestration.recorder_config.PARAMETERS`, tabled in the
 package README; ``use_sim_time`` defaults to true for this node. Splitting (``max_bagfile_duration``,
 ``max_bagfile_size``, as ``ros2 bag record``'s): a file is left once it spans the duration of log time,
 or once its data on disk reaches the size (it ends past it by at most a chunk and its summary). The bag
@@ -43,7 +43,7 @@ when the recorder takes them). A loss is counted by ``mm run``.
 End of the run (:class:`mm_description.hosted.RunRecorder`). With ``exit_at_run_end``, once the bridge's
 last ``/diagnostics`` report (``finished``) has arrived, and in a process that also hosts the bridge once
 it has stepped its last tick (:meth:`Recorder.drain`): when the bag holds its ``ticks`` messages of every
-per-tick topic recorded (:data:`mm_bringup.graph.PER_TICK_TOPICS` and the desired velocity, those with at
+per-tick topic recorded (:data:`mm_bringup.orchestration.graph.PER_TICK_TOPICS` and the desired velocity, those with at
 least one message; in real time, where a late tick publishes the newest state only, the
 ``published.<topic>`` messages of the bridge's topics), or once those counts have not grown for
 :data:`RUN_END_IDLE_S` of wall time (a loss, warned), `finished` completes; the process then finalizes the
@@ -66,9 +66,9 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from mm_bringup.bag import BagError, BagWriter, QosProfile
-from mm_bringup.graph import PER_TICK_TOPICS
+from mm_bringup.orchestration.graph import PER_TICK_TOPICS
 from mm_bringup.nodes import message_class
-from mm_bringup.recorder_config import NODE_NAME, PARAMETERS, RecorderConfig
+from mm_bringup.orchestration.recorder_config import NODE_NAME, PARAMETERS, RecorderConfig
 from mm_description import topics
 from mm_description.allocator import hold_mmap_threshold
 from mm_description.hosted import Progress, done_or_stalled

@@ -18,8 +18,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from mm_bringup.graph import Endpoint, seen
-from mm_bringup.run_checks import loop_times
+from mm_bringup.orchestration.graph import Endpoint, seen
+from mm_bringup.orchestration.run_checks import loop_times
 from mm_description import topics as T
 
 
@@ -64,7 +64,7 @@ class Supervisor:
             return 0
 
     def missing(self, expected: Iterable[Endpoint]) -> list[Endpoint]:
-        """Endpoints of `expected` not (yet) visible in the graph (:func:`mm_bringup.graph.seen`)."""
+        """Endpoints of `expected` not (yet) visible in the graph (:func:`mm_bringup.orchestration.graph.seen`)."""
         out = []
         cache: dict[tuple[str, bool], set[str]] = {}
         for ep in expected:

@@ -1,7 +1,7 @@
 """Many samples of a study stepped together on the exact-model plant: the in-process loop over a batch.
 
-:class:`BatchLoop` runs N samples tick by tick as :class:`mm_bringup.inprocess.InProcessLoop` runs one (same
-order of the steps, same recorded row, same divergence rules, same metrics), with every stage on arrays whose
+:class:`BatchLoop` runs N samples tick by tick as :class:`mm_bringup.orchestration.inprocess.InProcessLoop` runs one
+(same order of the steps, same recorded row, same divergence rules, same metrics), with every stage on arrays whose
 axis 0 is the sample: the plant (:class:`mm_sim.batched_plant.BatchModelPlant`), the microcontrollers
 (:class:`mm_sim.batched_hardware.BatchMicrocontrollers`), the radio and the motor drivers' watchdog
 (:class:`mm_sim.batched_link.BatchRadio`: latency, jitter, loss and send period on both links, each sample's draws
@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_bringup.inprocess import ROW_COLUMNS, InProcessLoop, rows_run_data, wire_yaw
+from mm_bringup.orchestration.inprocess import ROW_COLUMNS, InProcessLoop, rows_run_data, wire_yaw
 from mm_bringup.study.engine import (BATCHED, DivergenceMonitor, SampleConfig, load_sample_gains, located,
                                     robot_and_model, sample_metrics, scalar_loop)
 from mm_control.controller import TickInputs
@@ -50,7 +50,7 @@ ROW_WIDTH = sum(width for _, width in ROW_COLUMNS)
 
 
 def wire_yaws(yaw: Array) -> Array:
-    """:func:`mm_bringup.inprocess.wire_yaw` on each element of `yaw` [rad] (N,)."""
+    """:func:`mm_bringup.orchestration.inprocess.wire_yaw` on each element of `yaw` [rad] (N,)."""
     return wire_yaw(np.asarray(yaw, dtype=float))
 
 
@@ -296,13 +296,14 @@ def run_samples(configs: Sequence[SampleConfig], *, root: str | Path | None = No
 def batched_bench_rows(sizes: Sequence[int] = (1, 16, 256), *, duration: float = 0.1,
                        repeats: int = 2) -> list[dict[str, Any]]:
     """The cost of one robot-tick on the batched engine at each batch size in `sizes` and on the scalar engine
-    (:class:`mm_bringup.inprocess.InProcessLoop`), both on the exact-model plant with the paper's hardware, over
-    `duration` [s] of the paper's trajectory; rows of name, value [us of CPU per robot-tick], unit, detail.
+    (:class:`mm_bringup.orchestration.inprocess.InProcessLoop`), both on the exact-model plant with the paper's
+    hardware, over `duration` [s] of the paper's trajectory; rows of name, value [us of CPU per robot-tick], unit,
+    detail.
 
     CPU time of this process (time.process_time), the least of `repeats` runs interleaved (scalar, then each
     size): on a shared machine the wall clock also counts the time spent waiting for a core.
     """
-    from mm_bringup.inprocess import InProcessLoop  # noqa: PLC0415
+    from mm_bringup.orchestration.inprocess import InProcessLoop  # noqa: PLC0415
 
     ticks = round(duration * 500.0)
     best: dict[int, float] = {}

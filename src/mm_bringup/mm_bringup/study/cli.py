@@ -196,8 +196,8 @@ def _engines(args: argparse.Namespace) -> int:
 
 def _rerun(args: argparse.Namespace) -> int:
     """The sample as the full graph, with its bag; its metrics compared with the study's row."""
-    from mm_bringup.run import execute, summarize  # noqa: PLC0415
-    from mm_bringup.run_config import RunOptions, prepare  # noqa: PLC0415
+    from mm_bringup.orchestration.run import execute, summarize  # noqa: PLC0415
+    from mm_bringup.orchestration.run_config import RunOptions, prepare  # noqa: PLC0415
     from mm_bringup.study.engine import flatten, located, rerun_differences  # noqa: PLC0415
     from mm_bringup.study.runner import metrics_path  # noqa: PLC0415
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from mm_bringup import analysis
+from mm_bringup.analysis import tracking
 from mm_control.reference import wrap_angle
 from mm_control.registry import DEFAULT
 from mm_description.files import load_yaml
@@ -215,16 +215,16 @@ def flatten(metrics: Mapping[str, Any]) -> dict[str, Any]:
     """The table columns of a sample's metrics: Table II/III (truth, measured), the largest errors, V3."""
     row: dict[str, Any] = {}
     for group in ("rmse_true", "rmse_measured", "max_abs_true"):
-        for key in analysis.METRIC_KEYS:
+        for key in tracking.METRIC_KEYS:
             row[f"{group}.{key}"] = float(metrics.get(group, {}).get(key, math.nan))
     row["lyapunov.V3_max_increase"] = float(metrics.get("lyapunov", {}).get("V3_max_increase", math.nan))
     return row
 
 
 def scalar_loop(cfg: SampleConfig) -> tuple[Any, Any, RobotParams, RobotParams]:
-    """(the sample's recording :class:`mm_bringup.inprocess.InProcessLoop`, its gains, robot and model), its files
-    as paths this process reads (:func:`located`); ConfigError for a bad value."""
-    from mm_bringup.inprocess import InProcessLoop  # noqa: PLC0415
+    """(the sample's recording :class:`mm_bringup.orchestration.inprocess.InProcessLoop`, its gains, robot and model),
+    its files as paths this process reads (:func:`located`); ConfigError for a bad value."""
+    from mm_bringup.orchestration.inprocess import InProcessLoop  # noqa: PLC0415
 
     hw, robot, model = robot_and_model(cfg)
     gains = load_sample_gains(cfg)
@@ -351,9 +351,9 @@ def sample_metrics(loop: Any, info: dict[str, Any], gains: Any, robot: RobotPara
         return {"controller": info["controller"]}
     data = loop.run_data(info)
     V3 = None
-    sliding = analysis.lyapunov_gain(str(info["controller"]), gains=gains)
+    sliding = tracking.lyapunov_gain(str(info["controller"]), gains=gains)
     if sliding is not None and bool(np.isfinite(data.V_des[:, 3]).any()):
-        V3 = analysis.lyapunov_series(data, K=sliding[0], params=robot, K_node=sliding[1])["V3"]
-    out = analysis.compute_metrics(data, info=info, V3=V3)
+        V3 = tracking.lyapunov_series(data, K=sliding[0], params=robot, K_node=sliding[1])["V3"]
+    out = tracking.compute_metrics(data, info=info, V3=V3)
     out.pop("messages", None)
     return out

@@ -23,7 +23,7 @@ from typing import Any
 
 import yaml
 
-from mm_bringup.analysis import PAPER_RMSE, paper_law
+from mm_bringup.analysis.tracking import PAPER_RMSE, paper_law
 from mm_bringup.study import job
 from mm_bringup.study.engine import hardware_document, located, run_sample
 from mm_bringup.study.runner import (atomic_write, init_ray, run_task, collect_rows, load_prepared, sample_config,

@@ -2,8 +2,8 @@
 
 Per controller: the 5/50/95 % quantiles of each metric over the samples that did not diverge, the
 paper's Table II/III value and its percentile among them (none where the samples are shorter than the
-paper's window of the metric, :data:`mm_bringup.analysis.PAPER_WINDOW_S`); the paired comparison of the controllers
-(same samples); the Spearman rank correlation of each metric with each varied value.
+paper's window of the metric, :data:`mm_bringup.analysis.tracking.PAPER_WINDOW_S`); the paired comparison of the
+controllers (same samples); the Spearman rank correlation of each metric with each varied value.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 from scipy import stats
 
-from mm_bringup.analysis import METRIC_KEYS, PAPER_RMSE, uncovered, uncovered_note
+from mm_bringup.analysis.tracking import METRIC_KEYS, PAPER_RMSE, uncovered, uncovered_note
 from mm_sim.bridge_config import BridgeConfig
 
 #: The metrics the report summarizes: Table II/III on truth, on the measured state, and the largest errors.
@@ -168,7 +168,7 @@ def summary_lines(rows: Sequence[Mapping[str, Any]], spec_document: Mapping[str,
 
 def leaderboard_lines(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str]) -> list[str]:
     """Every controller's Table II-III RMSE (truth: median, 5-95 %) and its paired wins against each law the
-    paper reports (:func:`mm_bringup.analysis.paper_law`) that the study ran."""
+    paper reports (:func:`mm_bringup.analysis.tracking.paper_law`) that the study ran."""
     table = [f"rmse_true.{k}" for k in METRIC_KEYS]
     rivals = [c for c in controllers if c in PAPER_RMSE]
     lines = ["## Leaderboard", "",

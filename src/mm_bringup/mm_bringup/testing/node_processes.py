@@ -15,7 +15,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from mm_bringup.processes import ProcessError, find_executable
+from mm_bringup.orchestration.processes import ProcessError, find_executable
 
 #: Wall seconds a node gets to exit after its SIGINT: a failure bound, never a timing assertion.
 STOP_TIMEOUT_S = 15.0
@@ -50,7 +50,7 @@ CONTROL_OUTPUTS: dict[str, str] = {
 
 def find_node_executable(name: str) -> str:
     """Path of executable `name`: beside this interpreter or on PATH (a pip or venv install,
-    :func:`mm_bringup.processes.find_executable`), else ``<prefix>/lib/<package>/<name>`` of a prefix of
+    :func:`mm_bringup.orchestration.processes.find_executable`), else ``<prefix>/lib/<package>/<name>`` of a prefix of
     ``AMENT_PREFIX_PATH`` (where colcon installs an ament_python package's console scripts)."""
     try:
         return find_executable(name)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import pytest
 
-from mm_bringup.processes import lease_domain
+from mm_bringup.orchestration.processes import lease_domain
 
 if TYPE_CHECKING:
     from mm_bringup.testing.node_processes import NodeProcesses
@@ -28,8 +28,8 @@ if TYPE_CHECKING:
 
 @pytest.fixture
 def ros_domain() -> Iterator[int]:
-    """A ROS_DOMAIN_ID leased for this test alone (:func:`mm_bringup.processes.lease_domain`): no concurrent
-    test session or `mm run` on this machine uses it while the test runs."""
+    """A ROS_DOMAIN_ID leased for this test alone (:func:`mm_bringup.orchestration.processes.lease_domain`): no
+    concurrent test session or `mm run` on this machine uses it while the test runs."""
     with lease_domain() as lease:
         yield lease.domain_id
 

@@ -1,7 +1,7 @@
 """A node process stops with the process that started it (`ros2 run`, a launch, a shell, `mm run`), even
 when that one dies by SIGKILL. Public: a user's node calls :func:`watch_parent`, a user's supervisor passes
-:func:`parent_death_signal` to ``subprocess.Popen``. No rclpy import at module level (mm_bringup.processes,
-which loads no ROS, imports it).
+:func:`parent_death_signal` to ``subprocess.Popen``. No rclpy import at module level
+(mm_bringup.orchestration.processes, which loads no ROS, imports it).
 
 - In the node: when its parent exits, the node is re-parented (to init or a subreaper), which
   :func:`parent_exited` sees (one ``getppid``). :func:`watch_parent` checks it on a wall timer and then sends

@@ -3,13 +3,13 @@
 The allowed values come from the sources `mm run` uses: the controller registry (:mod:`mm_control.registry`),
 :data:`mm_sim.config.PRESET_NAMES`, :class:`mm_sim.plant.PlantKind` and the shipped trajectories
 (:func:`mm_control.trajectory_file.available_trajectories`); every node's parameters come from
-:func:`mm_bringup.run_config.prepare`, so a launch starts the graph of `mm run` with the same parameters
+:func:`mm_bringup.orchestration.run_config.prepare`, so a launch starts the graph of `mm run` with the same parameters
 (gains, initial state, duration, robot and model). Differences: the recorder writes ``bag`` and
 ends by itself at the end of the run (``exit_at_run_end``), and there is no run directory.
 
 At the end of the run the launch checks the bag as `mm run` does (:func:`end_of_run`, the checks of
-:mod:`mm_bringup.run_checks`): counts per tick, lost messages, a second writer on a topic of the graph, the
-real-time verdict, a divergence; the launch file's handler ends the launch with exit 1 when one fails.
+:mod:`mm_bringup.orchestration.run_checks`): counts per tick, lost messages, a second writer on a topic of the graph,
+the real-time verdict, a divergence; the launch file's handler ends the launch with exit 1 when one fails.
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mm_bringup import graph
-from mm_bringup.graph import node_command, node_names
-from mm_bringup.run_checks import parse_budget
+from mm_bringup.orchestration import graph
+from mm_bringup.orchestration.graph import node_command, node_names
+from mm_bringup.orchestration.run_checks import parse_budget
 from mm_control import registry
 from mm_description.errors import ConfigError
 from mm_sim.bridge_config import PARAMETERS as BRIDGE
@@ -50,7 +50,8 @@ DEFAULTS: dict[str, str] = {
     "bag": "",  # the recorder's default: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory
     "without": "",  # none of our nodes left out
     "foxglove": "0",  # no live view
-    "realtime_budget": "on",  # a real-time verdict past the failing bound fails the launch (mm_bringup.run_checks)
+    # a real-time verdict past the failing bound fails the launch (mm_bringup.orchestration.run_checks)
+    "realtime_budget": "on",
 }
 #: Nodes a launch may leave out for a user's own (`mm run --without`), over every registered controller.
 REPLACEABLE: tuple[str, ...] = tuple(sorted({n for c in CONTROLLERS for n in graph.replaceable(c)}))
@@ -148,7 +149,7 @@ def plan(values: Mapping[str, str]) -> LaunchPlan:
     """Validate the launch arguments `values` (strings, as `launch` gives them; a missing one takes its
     DEFAULTS value, a name not in DEFAULTS is ignored: it belongs to the launch file) and compute each
     node's parameters. Raises ConfigError naming the argument, its value and the allowed values."""
-    from mm_bringup.run_config import RunOptions, prepare  # noqa: PLC0415 - loads numpy, gains, trajectories
+    from mm_bringup.orchestration.run_config import RunOptions, prepare  # noqa: PLC0415 - loads numpy, gains, trajectories
 
     arg = {name: str(values.get(name, default)) for name, default in DEFAULTS.items()}
     if arg["controller"] not in CONTROLLERS:
@@ -178,7 +179,7 @@ def plan(values: Mapping[str, str]) -> LaunchPlan:
         raise
     bag = arg["bag"]
     if record and not bag:  # the name the recorder would choose, chosen here so that the end of run finds the bag
-        from mm_bringup.recorder_config import default_output  # noqa: PLC0415
+        from mm_bringup.orchestration.recorder_config import default_output  # noqa: PLC0415
 
         bag = default_output()
     nodes = []
@@ -204,10 +205,10 @@ def plan(values: Mapping[str, str]) -> LaunchPlan:
 
 def end_of_run(run: LaunchPlan, *, cwd: Path | None = None) -> tuple[bool, str]:
     """(ok, message) at the end of a launch's run, whose bridge and recorder exited 0: the checks of `mm run`
-    (:func:`mm_bringup.run_checks.check_run`) on the run's bag, relative to `cwd` (default: the working
+    (:func:`mm_bringup.orchestration.run_checks.check_run`) on the run's bag, relative to `cwd` (default: the working
     directory, the recorder's). `ok` False: the launch must fail (exit 1) with `message`, which names each
     failure; True: `message` starts "run complete" and adds the verdict and the warnings."""
-    from mm_bringup.run_checks import check_run  # noqa: PLC0415 - numpy, the bag reader, the analysis
+    from mm_bringup.orchestration.run_checks import check_run  # noqa: PLC0415 - numpy, the bag reader, the analysis
 
     if not run.record:
         return True, ("run complete (record:=false: no bag, so its counts, its writers"

@@ -30,7 +30,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from mm_bringup.analysis import RunData, tracking_errors
+from mm_bringup.analysis.tracking import RunData, tracking_errors
 from mm_description import kinematics as kin
 from mm_description.params import PAPER, RobotParams
 

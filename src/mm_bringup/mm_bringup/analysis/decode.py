@@ -3,7 +3,7 @@
 :func:`decode_topic` turns the messages of one per-tick topic into their header stamps [ns] and one
 row of SI values each (:data:`DECODERS`: which fields, in which order); :func:`gain_changes` reads the
 gain changes the controllers report on /diagnostics. The alignment on the control ticks and the
-paper's metrics: :mod:`mm_bringup.analysis`.
+paper's metrics: :mod:`mm_bringup.analysis.tracking`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.typesys import Stores, get_typestore
 
-from mm_bringup.columns import Columns, MessageColumns, Stack, TopicMessages, group_by_layout, payload_rows
+from mm_bringup.analysis.columns import Columns, MessageColumns, Stack, TopicMessages, group_by_layout, payload_rows
 from mm_description import topics as T
 from mm_description.errors import MmError
 
@@ -125,7 +125,7 @@ class TopicSeries:
 def decode_topic(messages: TopicMessages, *, vectorized: bool = True) -> TopicSeries:
     """Stamps and rows (:data:`DECODERS`) of every message of one topic.
 
-    `vectorized`: read the messages that share a byte layout as columns (:mod:`mm_bringup.columns`);
+    `vectorized`: read the messages that share a byte layout as columns (:mod:`mm_bringup.analysis.columns`);
     False decodes each message with the general decoder (``rosbags``), as a reference. The
     messages the fast path cannot read go to the general decoder either way.
 

@@ -161,7 +161,7 @@ def _statuses(bag_dir: Path) -> list[tuple[str, dict[str, str]]]:
     """(name, key/values) of every status of every /diagnostics message in the bag, in bag order."""
     from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
 
-    from mm_bringup.columns import read_topics  # noqa: PLC0415
+    from mm_bringup.analysis.columns import read_topics  # noqa: PLC0415
 
     store = get_typestore(Stores.ROS2_JAZZY)
     try:
@@ -202,7 +202,7 @@ def check_counts(bag_dir: Path, controller: str, *, realtime: bool = False,
     the bridge's topics must hold one message per published tick (the bridge publishes the newest tick only);
     messages the recorder lost are not a failure there but counted (:func:`losses`)."""
     from mm_bringup.bag import bag_info  # noqa: PLC0415
-    from mm_bringup.graph import per_tick_topics  # noqa: PLC0415
+    from mm_bringup.orchestration.graph import per_tick_topics  # noqa: PLC0415
 
     counts = bag_info(bag_dir).counts
     ticks = counts.get("/clock", 0)
@@ -223,8 +223,9 @@ def check_counts(bag_dir: Path, controller: str, *, realtime: bool = False,
 
 
 def expected_publishers(controller: str, without: str | None = None) -> dict[str, int]:
-    """Writers per topic of the run's graph (:func:`mm_bringup.graph.endpoints`; a left-out node's topics: one)."""
-    from mm_bringup.graph import endpoints  # noqa: PLC0415
+    """Writers per topic of the run's graph (:func:`mm_bringup.orchestration.graph.endpoints`; a left-out node's
+    topics: one)."""
+    from mm_bringup.orchestration.graph import endpoints  # noqa: PLC0415
 
     out: dict[str, int] = {}
     for e in endpoints(controller, without):
@@ -258,7 +259,7 @@ def extra_publishers(statuses: list[tuple[str, dict[str, str]]], controller: str
 
 def divergence(run: Any, control_rate_hz: float) -> str:
     """The first of the study engine's divergence rules (mm_bringup.study.engine.DivergenceMonitor) the recorded
-    `run` (mm_bringup.analysis.RunData) breaks, with its time, '' if none.
+    `run` (mm_bringup.analysis.tracking.RunData) breaks, with its time, '' if none.
 
     What a bag lacks at a tick is NaN in the RunData, which the engine's rows never are: a command not answered in
     time (real time) or lost enters the rules as 0, since the bridge rejects a non-finite command before the
@@ -267,7 +268,7 @@ def divergence(run: Any, control_rate_hz: float) -> str:
     for DIVERGED_SATURATION_S is the engine's alone."""
     import numpy as np  # noqa: PLC0415
 
-    from mm_bringup.inprocess import run_data_rows, rows_run_data  # noqa: PLC0415
+    from mm_bringup.orchestration.inprocess import run_data_rows, rows_run_data  # noqa: PLC0415
     from mm_bringup.study.engine import DivergenceMonitor  # noqa: PLC0415
 
     rows = run_data_rows(run)
@@ -288,7 +289,7 @@ def check_run(bag_dir: Path, controller: str, *, realtime: bool, control_rate_hz
               without: str | None = None, budget: bool = True, run: Any = None) -> RunChecks:
     """Every check of a finished bag (module docstring). `budget`: a failed real-time verdict fails the run
     (False: --realtime-budget off, printed only). `run`: the bag's RunData when the caller has loaded it
-    (mm_bringup.analysis.load_run); loaded here otherwise. A bag the analysis cannot read is not checked for
+    (mm_bringup.analysis.tracking.load_run); loaded here otherwise. A bag the analysis cannot read is not checked for
     divergence (the caller reports why)."""
     out = RunChecks()
     statuses = _statuses(bag_dir)
@@ -318,11 +319,11 @@ def check_run(bag_dir: Path, controller: str, *, realtime: bool, control_rate_hz
             elif out.verdict.status == DEGRADED:
                 out.warnings.append(out.verdict.line())
     if run is None:
-        from mm_bringup import analysis  # noqa: PLC0415
+        from mm_bringup.analysis import tracking  # noqa: PLC0415
 
         try:
-            run = analysis.load_run(bag_dir)
-        except analysis.AnalysisError:
+            run = tracking.load_run(bag_dir)
+        except tracking.AnalysisError:
             run = None
     if run is not None:
         out.diverged = divergence(run, control_rate_hz)

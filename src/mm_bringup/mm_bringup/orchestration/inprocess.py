@@ -17,7 +17,7 @@ from its params file) and, per control tick t_k, computes exactly what the graph
 The plant simulates `robot`; the controllers and the trajectory's IK use `model` (both Table I by
 default, as in `mm run`). With ``record=True`` every tick's values are kept as the bag would hold
 them, and :meth:`InProcessLoop.run_data` returns them as the analysis's
-:class:`mm_bringup.analysis.RunData`, so that the metrics of a run are computed here exactly as
+:class:`mm_bringup.analysis.tracking.RunData`, so that the metrics of a run are computed here exactly as
 ``mm analyze`` computes them from a bag.
 
 No ROS is imported. Used by ``mm bench`` (the in-process row, the DDS cost by difference) and by the
@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_bringup.analysis import RunData
+from mm_bringup.analysis.tracking import RunData
 from mm_control.controller import ControllerGains
 from mm_control.reference import ArmReference, PlatformReference
 from mm_control.registry import get as get_controller

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mm_bringup import analysis
+from mm_bringup.analysis import tracking
 from mm_description.errors import ConfigError
 
 
@@ -60,8 +60,8 @@ def _resolve(arg: str) -> tuple[Path, dict[str, Any], dict[str, Any], Path | Non
     elif (path / "metrics.json").is_file():
         metrics, bag = json.loads((path / "metrics.json").read_text(encoding="utf-8")), path / "bag"
     elif (path / "metadata.yaml").is_file():
-        run = analysis.load_run(path)
-        metrics, bag = analysis.compute_metrics(run), path
+        run = tracking.load_run(path)
+        metrics, bag = tracking.compute_metrics(run), path
     else:
         raise ConfigError("RUN_OR_BAG", arg, "a run directory, a bag directory or a metrics.json file")
     folder = path if path.is_dir() else path.parent
@@ -150,14 +150,14 @@ def load_runs(args: Sequence[str], labels: Sequence[str] = ()) -> list[Run]:
 
 def _paper_columns(runs: Sequence[Run]) -> dict[str, dict[str, float]]:
     """The paper's columns: those of the compared runs' controllers, or all when none is the paper's."""
-    mine = [c for c in dict.fromkeys(str(r.info.get("controller")) for r in runs) if c in analysis.PAPER_RMSE]
-    return {f"paper:{c}": analysis.PAPER_RMSE[c] for c in (mine or analysis.PAPER_RMSE)}
+    mine = [c for c in dict.fromkeys(str(r.info.get("controller")) for r in runs) if c in tracking.PAPER_RMSE]
+    return {f"paper:{c}": tracking.PAPER_RMSE[c] for c in (mine or tracking.PAPER_RMSE)}
 
 
 def _uncovered(run: Run) -> dict[str, str]:
-    """The run's metrics whose paper window it does not reach (:func:`mm_bringup.analysis.uncovered`)."""
+    """The run's metrics whose paper window it does not reach (:func:`mm_bringup.analysis.tracking.uncovered`)."""
     duration = run.metrics.get("duration_s")
-    return analysis.uncovered(float(duration)) if isinstance(duration, (int, float)) else {}
+    return tracking.uncovered(float(duration)) if isinstance(duration, (int, float)) else {}
 
 
 def _cells(runs: Sequence[Run]) -> tuple[list[str], list[list[str]]]:
@@ -166,7 +166,7 @@ def _cells(runs: Sequence[Run]) -> tuple[list[str], list[list[str]]]:
     paper = _paper_columns(runs)
     header = ["RMSE", *(r.name for r in runs), *paper]
     rows = []
-    for key in analysis.METRIC_KEYS:
+    for key in tracking.METRIC_KEYS:
         row = [key]
         for r in runs:
             v = float(r.metrics.get("rmse_true", {}).get(key, math.nan))
@@ -188,7 +188,7 @@ def _footnotes(runs: Sequence[Run]) -> list[str]:
               "second half (Table III).")]
     marked = list(dict.fromkeys(k for r in runs for k in _uncovered(r)))
     if marked:
-        start, end = analysis.PAPER_WINDOW_S[marked[0]]
+        start, end = tracking.PAPER_WINDOW_S[marked[0]]
         lines.append(f"* {', '.join(marked)}: the run ends before the paper's window ({start:g}–{end:g} s), so "
                      "the value is not comparable with the paper's.")
     return lines
@@ -237,13 +237,13 @@ def format_csv(runs: Sequence[Run]) -> str:
     keys = list(dict.fromkeys(k for d in diffs for k in d))
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["name", "folder", "recorded_s", *analysis.METRIC_KEYS, *keys])
+    writer.writerow(["name", "folder", "recorded_s", *tracking.METRIC_KEYS, *keys])
     for r, d in zip(runs, diffs):
         writer.writerow([r.name, str(r.folder), r.metrics.get("duration_s", ""),
-                         *(r.metrics.get("rmse_true", {}).get(k, "") for k in analysis.METRIC_KEYS),
+                         *(r.metrics.get("rmse_true", {}).get(k, "") for k in tracking.METRIC_KEYS),
                          *(d.get(k, "") for k in keys)])
     for name, values in _paper_columns(runs).items():
-        writer.writerow([name, "", analysis.PAPER_DURATION_S, *(values[k] for k in analysis.METRIC_KEYS),
+        writer.writerow([name, "", tracking.PAPER_DURATION_S, *(values[k] for k in tracking.METRIC_KEYS),
                          *("" for _ in keys)])
     return buf.getvalue().rstrip("\n")
 
@@ -260,7 +260,7 @@ def write_figure(runs: Sequence[Run], path: Path) -> Path:
     names = [r.name for r in runs] + list(paper)
     fig = Figure(figsize=(3.2 * 3, 2.6 * 2 + 0.4), dpi=100)
     axes = fig.subplots(2, 3)
-    for ax, key in zip(axes.flat, analysis.METRIC_KEYS):
+    for ax, key in zip(axes.flat, tracking.METRIC_KEYS):
         values = [float(r.metrics.get("rmse_true", {}).get(key, math.nan)) for r in runs]
         values += [v[key] for v in paper.values()]
         colors = [f"C{i % 10}" for i in range(len(runs))] + ["0.75"] * len(paper)
@@ -313,13 +313,13 @@ def write_overlays(runs: Sequence[tuple[str, Path]], out: Path) -> list[Path]:
     import numpy as np  # noqa: PLC0415
 
     out.mkdir(parents=True, exist_ok=True)
-    loaded = [(label, analysis.load_run(bag)) for label, bag in runs]
+    loaded = [(label, tracking.load_run(bag)) for label, bag in runs]
     written = []
     for name, cols, units in (("platform", (0, 1, 2), ("x (m)", "y (m)", "phi (rad)")),
                               ("joints", (3, 4, 5), ("q1 (deg)", "q2 (deg)", "q3 (deg)"))):
         fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
         for label, run in loaded:
-            e = analysis.tracking_errors(run, true=True)
+            e = tracking.tracking_errors(run, true=True)
             scale = 180.0 / np.pi if name == "joints" else 1.0
             for ax, c in zip(axes, cols):
                 ax.plot(run.t, e[:, c] * scale, label=label)

@@ -145,7 +145,7 @@ def per_tick_topics(controller: str, *, realtime: bool = False) -> tuple[str, ..
 
     In real-time mode the bridge does not wait for the commands, so only the topics it publishes
     itself are guaranteed one message per published tick (a late tick publishes the newest state only:
-    ``published.<topic>`` of its final /diagnostics, :func:`mm_bringup.run_checks.check_counts`).
+    ``published.<topic>`` of its final /diagnostics, :func:`mm_bringup.orchestration.run_checks.check_counts`).
     """
     if realtime:
         return tuple(t for t in PER_TICK_TOPICS if t in _BRIDGE_TOPICS)
@@ -167,7 +167,7 @@ def _model(prefix: str) -> tuple[str, ...]:
 
 def schemas() -> dict[str, Schema]:
     """The parameter schema of each node of the graph (without its ``model.*`` / ``robot.*``)."""
-    from mm_bringup.recorder_config import PARAMETERS as RECORDER  # noqa: PLC0415 - numpy and YAML only
+    from mm_bringup.orchestration.recorder_config import PARAMETERS as RECORDER  # noqa: PLC0415 - numpy and YAML only
     from mm_control.parameters import schemas as control_schemas  # noqa: PLC0415
     from mm_sim.bridge_config import PARAMETERS as BRIDGE  # noqa: PLC0415
 

@@ -1,7 +1,7 @@
 """`mm run`: the paper's experiment end to end, every node its own OS process.
 
 1. Validate the whole configuration (gains, trajectory, preset, overrides) before starting
-   anything (:func:`mm_bringup.run_config.prepare`); a bad value exits with status 2 and a message
+   anything (:func:`mm_bringup.orchestration.run_config.prepare`); a bad value exits with status 2 and a message
    naming file, field, value and range.
 2. Write the run's ROS parameters file ``DIR/params.yaml`` (what each node gets, also usable with
    ``ros2 run ... --ros-args --params-file``) and ``DIR/run.json``.
@@ -39,13 +39,12 @@ from typing import Any
 
 import numpy as np
 
-from mm_bringup import analysis
+from mm_bringup.analysis import tracking
 from mm_bringup.bag import BagDamagedError, bag_info, recover
-from mm_bringup.graph import ANY_NODE, endpoints, node_command, node_names, per_tick_topics
-from mm_bringup.processes import NodeSpec, ProcessGroup, RunningNode, lease_domain, ros_environment
-from mm_bringup.run_checks import (PUBLISHED, REALTIME_BEHIND, RunChecks, bridge_report, check_counts,  # noqa: F401
-                                   check_run, loop_times, losses, realtime_figures)
-from mm_bringup.run_config import FOXGLOVE_VIEW, PreparedRun, RunOptions, prepare, write_params_file
+from mm_bringup.orchestration.graph import ANY_NODE, endpoints, node_command, node_names, per_tick_topics
+from mm_bringup.orchestration.processes import NodeSpec, ProcessGroup, RunningNode, lease_domain, ros_environment
+from mm_bringup.orchestration.run_checks import PUBLISHED, RunChecks, bridge_report, check_run, loop_times
+from mm_bringup.orchestration.run_config import FOXGLOVE_VIEW, PreparedRun, RunOptions, prepare, write_params_file
 from mm_description.errors import ConfigError, MmError
 from mm_description.hosted import done_or_stalled
 from mm_description.params import from_dict
@@ -99,7 +98,7 @@ class RunResult:
     wall_s: float = 0.0
     warnings: list[str] = field(default_factory=list)  # what went wrong without failing the run
     phases_s: dict[str, float] = field(default_factory=dict)  # PHASES and their total [s]
-    checks: RunChecks | None = None  # what the bag's checks found (mm_bringup.run_checks)
+    checks: RunChecks | None = None  # what the bag's checks found (mm_bringup.orchestration.run_checks)
 
 
 class _Progress:
@@ -128,7 +127,7 @@ class _Progress:
 def execute(run: PreparedRun, *, started_at: float | None = None,
             on_progress: Callable[[float], None] | None = None) -> RunResult:
     """Start the graph, run it to the end, stop it, analyse the bag. Without a chosen domain, the run holds a
-    lease on a free one (:func:`mm_bringup.processes.lease_domain`) from start to end. `started_at`:
+    lease on a free one (:func:`mm_bringup.orchestration.processes.lease_domain`) from start to end. `started_at`:
     time.monotonic() when the run's preparation began (the ``prepare`` phase; default: now). `on_progress`:
     called with the sim time the bridge has reported [s], from the supervisor's thread, while the loop runs."""
     clock = PhaseClock(started_at)
@@ -285,13 +284,14 @@ def _execute(run: PreparedRun, domain: int, clock: PhaseClock,
     if preload is not None:  # no import runs in two threads at once
         preload.join()
     # Checked with or without analysis: a bag missing ticks, a stray writer, a verdict past the budget or a
-    # divergence must never pass as a clean run (mm_bringup.run_checks, also the launch file's end of run).
+    # divergence must never pass as a clean run (mm_bringup.orchestration.run_checks, also the launch file's end
+    # of run).
     loaded = None
     t_load = time.monotonic()
     if run.options.analyse:
         try:
-            loaded = analysis.load_run(bag_dir)
-        except analysis.AnalysisError as exc:  # e.g. a run interrupted before its first tick: nothing to analyse
+            loaded = tracking.load_run(bag_dir)
+        except tracking.AnalysisError as exc:  # e.g. a run interrupted before its first tick: nothing to analyse
             failures.append(f"the bag could not be analysed: {exc}")
     t_checks = time.monotonic()
     checks = check_run(bag_dir, run.options.controller, realtime=run.options.realtime,
@@ -303,11 +303,11 @@ def _execute(run: PreparedRun, domain: int, clock: PhaseClock,
     warnings.extend(checks.warnings)
     if loaded is not None:
         # Figures in this process: it ran the supervisor's DDS participant, whose native threads make
-        # forking figure workers (mm_bringup.figures) a risk; `mm analyze` in a fresh process forks them.
+        # forking figure workers (mm_bringup.analysis.figures) a risk; `mm analyze` in a fresh process forks them.
         try:
             result.metrics = analyse_bag(bag_dir, run.out, info=run.info, figure_workers=1, timings=clock.parts,
                                          run=loaded, notes=checks.notes)
-        except analysis.AnalysisError as exc:  # e.g. too few ticks for the metrics
+        except tracking.AnalysisError as exc:  # e.g. too few ticks for the metrics
             failures.append(f"the bag could not be analysed: {exc}")
             loaded = None
     if loaded is not None and result.metrics is not None:
@@ -318,7 +318,7 @@ def _execute(run: PreparedRun, domain: int, clock: PhaseClock,
             result.metrics["realtime"] = checks.realtime
         if checks.diverged:
             result.metrics["diverged"] = checks.diverged
-        analysis.write_metrics(result.metrics, run.out / "metrics.json")
+        tracking.write_metrics(result.metrics, run.out / "metrics.json")
     clock.end("analysis")
     return result
 
@@ -332,7 +332,7 @@ def _import_analysis() -> None:
         import pinocchio  # noqa: F401, PLC0415
         from rosbags.typesys import Stores, get_typestore  # noqa: PLC0415
 
-        import mm_bringup.figures  # noqa: F401, PLC0415
+        import mm_bringup.analysis.figures  # noqa: F401, PLC0415
         import mm_control.gains  # noqa: F401, PLC0415
 
         get_typestore(Stores.ROS2_JAZZY)
@@ -352,26 +352,26 @@ def _death_grace_s(run: PreparedRun) -> float:
 
 def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = None,
                 figure_workers: int | None = None, timings: dict[str, float] | None = None,
-                run: analysis.RunData | None = None, notes: Sequence[str] = ()) -> dict[str, Any]:
+                run: tracking.RunData | None = None, notes: Sequence[str] = ()) -> dict[str, Any]:
     """metrics.json, report.md and figures/ for the bag in `bag_dir`, written into `out`. `run`: the bag already
-    read (:func:`mm_bringup.analysis.load_run`); `notes`: lines report.md states first (the run's checks).
+    read (:func:`mm_bringup.analysis.tracking.load_run`); `notes`: lines report.md states first (the run's checks).
 
     The figures are drawn by `figure_workers` forked processes (None: one per core; 1: in
-    this process), see :func:`mm_bringup.figures.write_figures`. `timings`, if given, gets the wall
+    this process), see :func:`mm_bringup.analysis.figures.write_figures`. `timings`, if given, gets the wall
     time [s] of the bag's reading and the metrics (``analysis: metrics``) and of the figures (``analysis: figures``).
     """
     t0 = time.monotonic()
-    from mm_bringup.figures import write_figures  # noqa: PLC0415 - matplotlib only when asked
+    from mm_bringup.analysis.figures import write_figures  # noqa: PLC0415 - matplotlib only when asked
 
-    run = analysis.load_run(bag_dir) if run is None else run
+    run = tracking.load_run(bag_dir) if run is None else run
     info = dict(info or _sidecar_info(bag_dir))
     lyap = None
-    sliding = analysis.lyapunov_gain(str(info.get("controller", "")), info.get("gains"))
+    sliding = tracking.lyapunov_gain(str(info.get("controller", "")), info.get("gains"))
     if sliding is not None and bool(np.isfinite(run.V_des[:, 3]).any()):
         # The run's own gains file; V3 of the robot the plant simulated (its true M).
         robot = from_dict(info.get("robot") or {})
-        lyap = analysis.lyapunov_series(run, K=sliding[0], params=robot, K_node=sliding[1])
-    metrics = analysis.compute_metrics(run, info=info, V3=None if lyap is None else lyap["V3"])
+        lyap = tracking.lyapunov_series(run, K=sliding[0], params=robot, K_node=sliding[1])
+    metrics = tracking.compute_metrics(run, info=info, V3=None if lyap is None else lyap["V3"])
     if info.get("without"):  # a node of the user's served these topics (`mm run --without`)
         metrics["without"] = info["without"]
     t1 = time.monotonic()
@@ -380,8 +380,8 @@ def analyse_bag(bag_dir: Path, out: Path, *, info: Mapping[str, Any] | None = No
     if timings is not None:
         timings["analysis: metrics"] = t1 - t0
         timings["analysis: figures"] = time.monotonic() - t1
-    analysis.write_metrics(metrics, out / "metrics.json")
-    analysis.write_report(metrics, out / "report.md", figures=figures, notes=notes)
+    tracking.write_metrics(metrics, out / "metrics.json")
+    tracking.write_report(metrics, out / "report.md", figures=figures, notes=notes)
     return metrics
 
 
@@ -400,13 +400,13 @@ def summarize(result: RunResult) -> str:
     if result.metrics:
         m = result.metrics
         cols = {"true": m["rmse_true"], "measured": m["rmse_measured"]}
-        paper = analysis.PAPER_RMSE.get(str(m["controller"]))
+        paper = tracking.PAPER_RMSE.get(str(m["controller"]))
         if paper:
             cols["paper"] = paper
         if m.get("without"):
             lines.append(f"{m['without']}: left out (--without), a node of yours in its place")
-        marks, note = analysis.paper_marks(m) if paper else ({}, "")
-        lines += [analysis.format_table(cols, title=f"RMSE {m['controller']}", marks=marks), *([note] if note else []),
+        marks, note = tracking.paper_marks(m) if paper else ({}, "")
+        lines += [tracking.format_table(cols, title=f"RMSE {m['controller']}", marks=marks), *([note] if note else []),
                   ""]
     lines.append(f"run directory: {result.out}  (report: {result.out / 'report.md'})")
     if result.phases_s:

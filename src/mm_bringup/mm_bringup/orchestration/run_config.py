@@ -3,7 +3,7 @@
 :func:`prepare` validates the whole configuration (gains, trajectory, preset, overrides, the bridge's
 parameters) and raises :class:`mm_description.errors.ConfigError` naming the option or file, the field,
 the value and the range; :func:`write_params_file` writes the run's ROS 2 parameters file. Running the
-prepared graph: :mod:`mm_bringup.run`.
+prepared graph: :mod:`mm_bringup.orchestration.run`.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from mm_bringup.graph import (check_parameter, check_without, controller_spec, node_names,
-                              per_tick_topics, schemas)
+from mm_bringup.orchestration.graph import (check_parameter, check_without, controller_spec, node_names,
+                                            per_tick_topics, schemas)
 from mm_control.registry import DEFAULT
 from mm_description.errors import ConfigError
 from mm_description.files import check_directory_path, parse_yaml
@@ -59,7 +59,7 @@ class RunOptions:
     #: A node left out (graph.replaceable) for one of the user's serving its topics (docs/extending.md).
     without: str | None = None
     foxglove_port: int | None = None  # serve the run on ws://127.0.0.1:PORT (None: no live view)
-    #: Real time: a verdict past the budget fails the run (False: printed only; mm_bringup.run_checks).
+    #: Real time: a verdict past the budget fails the run (False: printed only; mm_bringup.orchestration.run_checks).
     realtime_budget: bool = True
 
 

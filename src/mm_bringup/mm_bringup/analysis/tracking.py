@@ -1,6 +1,6 @@
 """Bag analysis: the paper's Tables II-III (RMSE) and Figs. 5-12 from any bag of this graph.
 
-Works with no simulation running. Messages are decoded by :mod:`mm_bringup.decode` (the `rosbags`
+Works with no simulation running. Messages are decoded by :mod:`mm_bringup.analysis.decode` (the `rosbags`
 type store, an independent CDR implementation, no ROS import); every per-tick topic is aligned on its
 header stamp t_k. Errors follow the paper: platform errors x_r - x, y_r - y, phi_r - phi in `odom` over the
 whole run (Table II, Figs. 7-8), joint errors q_r_des - q over the steady-state window (Table III,
@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mm_bringup.bag import bag_info
-from mm_bringup.columns import read_topics
-from mm_bringup.decode import DECODERS, AnalysisError, TopicSeries, decode_topic, gain_changes
+from mm_bringup.analysis.columns import read_topics
+from mm_bringup.analysis.decode import DECODERS, AnalysisError, TopicSeries, decode_topic, gain_changes
 from mm_description import topics as T
 from mm_control.gains import check_gain
 from mm_description.errors import ConfigError
@@ -145,7 +145,7 @@ def _last_per_stamp(series: TopicSeries) -> TopicSeries:
 def load_run(bag_dir: str | Path, *, vectorized: bool = True) -> RunData:
     """Decode a bag into per-tick arrays on the stamps that every required topic has.
 
-    One pass over the bag (:func:`mm_bringup.columns.read_topics`); each topic decoded by
+    One pass over the bag (:func:`mm_bringup.analysis.columns.read_topics`); each topic decoded by
     :func:`decode_topic` (`vectorized`: see there). Of two messages of one topic with the same
     header stamp, the later one in the bag counts.
     """
