@@ -10,7 +10,7 @@ is tested in tests/test_graph.py.
 
 The supervisor's own death (SIGKILL of `mm run`, per node or composed) stops every node it started:
 each gets SIGTERM from the kernel (parent-death signal, mm_bringup.orchestration.processes) and also sees its parent
-gone (mm_description.nodes.process), stops as on a SIGTERM, and the recorder finalizes its bag.
+gone (mm_description.runtime.process), stops as on a SIGTERM, and the recorder finalizes its bag.
 """
 
 from __future__ import annotations

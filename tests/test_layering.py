@@ -10,8 +10,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ROS_MODULES = {"rclpy", "std_msgs", "sensor_msgs", "nav_msgs", "geometry_msgs", "trajectory_msgs",
-               "rosgraph_msgs", "diagnostic_msgs", "builtin_interfaces", "rosidl_runtime_py", "launch",
-               "launch_ros"}
+               "rosgraph_msgs", "diagnostic_msgs", "builtin_interfaces", "rcl_interfaces", "rosidl_runtime_py",
+               "launch", "launch_ros"}
 #: Package-internal layering: who may import whom (docs/design.md §2).
 ALLOWED = {
     "mm_description": set(),
@@ -21,10 +21,17 @@ ALLOWED = {
 }
 
 
+#: The modules of mm_description.runtime that are the node shells' shared rclpy code (parent's only inside
+#: watch_parent); its other modules (the process plumbing: hosted, watchdog, allocator, sync) import no ROS.
+RUNTIME_SHELLS = {"process.py", "parameters.py", "robot_parameters.py", "qos.py", "stamps.py", "diagnostics.py",
+                  "parent.py"}
+
+
 def _is_shell(path: Path) -> bool:
     parts = path.relative_to(ROOT / "src").parts
     return "nodes" in parts or path.name in {"conversions.py"} or path.name.endswith("_node.py") \
-        or path.name.endswith(".launch.py")
+        or path.name.endswith(".launch.py") or (parts[1:3] == ("mm_description", "runtime")
+                                                 and path.name in RUNTIME_SHELLS)
 
 
 def _imports(path: Path) -> set[str]:
@@ -149,8 +156,24 @@ def test_no_project_modules_import_each_other_in_a_cycle() -> None:
     assert not cycle, f"an import cycle: {' -> '.join(cycle)}"
 
 
+def test_importing_a_subpackage_loads_no_ros_and_no_pybullet() -> None:
+    """A package's ``__init__`` is thin: importing mm_bringup.analysis, mm_description.runtime, ... loads no ROS
+    module and no PyBullet (the node shells' packages, nodes/, aside); each module imports what it needs."""
+    import subprocess
+    import sys
+
+    packages = sorted(m for m, p in _project_modules().items() if p.name == "__init__.py" and ".nodes" not in m
+                      and "." in m)
+    assert {"mm_bringup.analysis", "mm_bringup.orchestration", "mm_bringup.view", "mm_description.runtime"} <= set(
+        packages)
+    code = (f"import importlib, sys; [importlib.import_module(m) for m in {packages!r}]; "
+            f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({sorted(ROS_MODULES | {'pybullet'})!r})))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    assert done.stdout.strip() == "[]", done.stdout
+
+
 #: Node executables that host other nodes, so a node's ``main`` may run in them (the recorder runs as a
-#: container of itself), as every node runs through mm_description.nodes.process; the controller host runs
+#: container of itself), as every node runs through mm_description.runtime.process; the controller host runs
 #: every node of every registered controller, so the container hosts it too.
 HOSTS = {"mm_bringup.nodes.container", "mm_control.nodes.controller_node"}
 
@@ -179,7 +202,7 @@ def _module_imports(path: Path) -> set[str]:
 
 def test_no_node_imports_another_node_executable() -> None:
     """A node executable's module is imported by no other module under */nodes/: what nodes share lives in the
-    helper modules (mm_description.nodes.*, mm_control.nodes.common, mm_bringup.nodes), not in a node."""
+    helper modules (mm_description.runtime.*, mm_control.nodes.common, mm_bringup.nodes), not in a node."""
     executables = _node_executables()
     assert {"mm_control.nodes.controller_node", "mm_sim.nodes.bridge"} <= set(executables)
     offenders = {}

@@ -1,10 +1,10 @@
-"""Every node process stops cleanly on SIGINT and on SIGTERM (mm_description.nodes.process).
+"""Every node process stops cleanly on SIGINT and on SIGTERM (mm_description.runtime.process).
 
 The node is started on its own ROS domain and signalled once it is up and idle (no traffic: the
 executor waits in C++, where only the signal poll runs Python). Exit status 0, no traceback, within
 a failure bound. Each executable's SIGINT is also what every other topic-level test ends with.
 A node whose parent dies without stopping it (a killed launch, `ros2 run` or script) stops by itself: ours, and the
-example of a user's node (mm_description.nodes.parent.watch_parent); the documented script stops the example.
+example of a user's node (mm_description.runtime.parent.watch_parent); the documented script stops the example.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 <package format="3">
   <name>mm_description</name>
   <version>0.1.0</version>
-  <description>What the robot is: Table I parameters, the generated URDF, kinematics and the Pinocchio dynamics model of Fareh et al. (Robotica 2019); and how every node process of the workspace spins and stops (mm_description.nodes.process, the one module here that imports rclpy).</description>
+  <description>What the robot is: Table I parameters, the generated URDF, kinematics and the Pinocchio dynamics model of Fareh et al. (Robotica 2019); the topic contract and the parameter schema; and how every node process of the workspace runs (mm_description.runtime, whose node-shell modules import rclpy).</description>
   <maintainer email="maintainers@mm-decentralized.invalid">mm maintainers</maintainer>
   <license>Apache-2.0</license>
 

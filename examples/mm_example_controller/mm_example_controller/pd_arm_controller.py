@@ -7,7 +7,7 @@ t_k are in, so exactly one command per state, with the state's stamp.
 
 Written against ROS message types: topic names and joint names are the experiment's contract (docs/graph.md),
 given here as parameters with the contract's values as defaults; the QoS is ROS's default (reliable, volatile).
-Its one mm import is the parent watch (`mm_description.nodes.parent.watch_parent`: the node stops when the
+Its one mm import is the parent watch (`mm_description.runtime.parent.watch_parent`: the node stops when the
 process that started it dies), which its package depends on anyway; a node without mm copies its recipe
 (docs/extending.md). Before the first tick it reports on /diagnostics how many writers each of its
 readers has matched (keys ``matched_publishers:<topic>``) and how many readers its writer has matched
@@ -28,7 +28,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from mm_description.nodes.parent import watch_parent
+from mm_description.runtime.parent import watch_parent
 from mm_example_controller.pd import check_gains, pd_torque
 
 #: ROS's default QoS (reliable, volatile, keep last 10), which every topic of the experiment accepts.

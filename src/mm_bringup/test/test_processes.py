@@ -117,7 +117,7 @@ def test_only_a_group_started_from_the_main_thread_sets_the_parent_death_signal(
 
 
 def test_the_wait_for_the_bag_lasts_while_the_recorder_progresses_and_ends_when_it_stalls() -> None:
-    from mm_description.hosted import done_or_stalled
+    from mm_description.runtime.hosted import done_or_stalled
 
     now, count = [0.0], [0]
     check = done_or_stalled(lambda: count[0] >= 1000, lambda: count[0], idle_s=3.0, clock=lambda: now[0])

@@ -3,7 +3,7 @@
 Every ``*_from_msg`` function returns plain numbers/arrays or raises :class:`MessageError` (a
 ValueError) saying what is wrong: a non-finite value, a wrong length, unknown/missing joint names,
 a wrong frame, a wrong point count. The nodes count and log those and never let them reach the maths.
-Stamps are integer nanoseconds of sim time (conversions: :mod:`mm_description.nodes.stamps`, re-exported
+Stamps are integer nanoseconds of sim time (conversions: :mod:`mm_description.runtime.stamps`, re-exported
 here).
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PointStamped, Quaternion, Transform, Twist
 from mm_description.errors import MmError
-from mm_description.nodes.stamps import ns_to_s, ns_to_stamp, set_stamp, stamp_to_ns  # noqa: F401 (re-exported)
+from mm_description.runtime.stamps import ns_to_s, ns_to_stamp, set_stamp, stamp_to_ns  # noqa: F401 (re-exported)
 from mm_description.topics import PLATFORM_JOINT
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray

@@ -86,7 +86,7 @@ class GainSpec:
     def param(self) -> ParamSpec:
         """This gain as a node parameter: a double (a scalar) or a double array (a matrix, flat), live, its default
         from the gains file; :meth:`check` validates it. The range ROS is told is (0, upper] for a scalar (its
-        descriptor starts at the smallest positive double, mm_description.nodes.parameters), none for a matrix,
+        descriptor starts at the smallest positive double, mm_description.runtime.parameters), none for a matrix,
         whose bound is on its eigenvalues, not its entries."""
         def accept(value: Any) -> Any:
             self.check(list(value) if isinstance(value, tuple) else value)

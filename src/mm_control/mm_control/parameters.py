@@ -1,7 +1,7 @@
 """The parameters of the mm_control nodes, once: one :class:`mm_description.schema.Schema` per node (no ROS).
 
 Each node declares its schema in one call (:class:`mm_control.nodes.common.MmNode`), plus the controllers'
-model ``model.*`` (:func:`mm_description.nodes.robot_parameters.declare_robot`). A controller node's schema is
+model ``model.*`` (:func:`mm_description.runtime.robot_parameters.declare_robot`). A controller node's schema is
 generated from its registry entry (:func:`controller_schema`): the gains' specs from the controller's gain schema
 (their defaults from its params file); they change live.
 """

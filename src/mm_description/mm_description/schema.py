@@ -3,7 +3,7 @@
 A :class:`ParamSpec` gives one parameter's name, type, default, unit, allowed range or choices,
 meaning, and whether it may change while the node runs. A :class:`Schema` is a node's ordered set of
 them. The node shells declare their parameters from their schema
-(:func:`mm_description.nodes.parameters.declare_schema`), `mm run` checks values against it before any
+(:func:`mm_description.runtime.parameters.declare_schema`), `mm run` checks values against it before any
 node starts, and the package READMEs' parameter tables are generated from it
 (``python -m mm_bringup.schema_docs``). A bad value raises
 :class:`~mm_description.errors.ConfigError` naming the parameter, the value and what is allowed.

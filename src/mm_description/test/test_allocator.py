@@ -1,4 +1,4 @@
-"""mm_description.allocator: a held mmap threshold keeps freed large buffers out of the heap (glibc)."""
+"""mm_description.runtime.allocator: a held mmap threshold keeps freed large buffers out of the heap (glibc)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from mm_description.allocator import hold_mmap_threshold
+from mm_description.runtime.allocator import hold_mmap_threshold
 
 #: Allocates and frees a 4 MiB buffer (the recorder's default chunk size) three times; prints, for each,
 #: whether it was a mapping of its own (glibc's count of mapped blocks rose while it lived).
@@ -20,7 +20,7 @@ class Mallinfo2(ctypes.Structure):
 libc = ctypes.CDLL("libc.so.6")
 libc.mallinfo2.restype = Mallinfo2
 if sys.argv[1] == "hold":
-    from mm_description.allocator import hold_mmap_threshold
+    from mm_description.runtime.allocator import hold_mmap_threshold
     assert hold_mmap_threshold()
 mapped = []
 for _ in range(3):

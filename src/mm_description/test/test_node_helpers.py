@@ -14,9 +14,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
 from mm_description import topics
 from mm_description.arm_modes import arm_inertias, arm_mode_rates
-from mm_description.nodes import diagnostics as diag
-from mm_description.nodes.qos import contract_qos, wait_for_acks
-from mm_description.nodes.stamps import cdr_stamp_ns, ns_to_s, ns_to_stamp, set_stamp, stamp_to_ns
+from mm_description.runtime import diagnostics as diag
+from mm_description.runtime.qos import contract_qos, wait_for_acks
+from mm_description.runtime.stamps import cdr_stamp_ns, ns_to_s, ns_to_stamp, set_stamp, stamp_to_ns
 from mm_description.params import PAPER
 
 

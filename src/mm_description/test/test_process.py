@@ -1,4 +1,4 @@
-"""mm_description.nodes.process without DDS: the signal futures and the spin loop's exits."""
+"""mm_description.runtime.process without DDS: the signal futures and the spin loop's exits."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import rclpy
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.task import Future
 
-from mm_description.nodes.process import STOP_SIGNALS, StopSignals, spin_until
+from mm_description.runtime.process import STOP_SIGNALS, StopSignals, spin_until
 
 
 def test_the_first_signal_completes_stop_the_second_abort_and_later_ones_change_nothing() -> None:
@@ -81,7 +81,7 @@ _BAD_NAME_PROCESS = """
 import sys
 from rclpy.node import Node
 from std_msgs.msg import String
-from mm_description.nodes.process import host, run_node
+from mm_description.runtime.process import host, run_node
 
 def make():
     node = Node("bad_name_node")
@@ -110,7 +110,7 @@ import contextlib, json, signal, sys
 import rclpy
 from rclpy.node import Node
 from rclpy.task import Future
-from mm_description.nodes import process
+from mm_description.runtime import process
 
 events = []
 
@@ -190,7 +190,7 @@ _QUIESCE_PROCESS = """
 import json, sys
 from rclpy.node import Node
 from rclpy.task import Future
-from mm_description.nodes import process
+from mm_description.runtime import process
 
 class Worker(Node):
     ticks = 0

@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from mm_description.errors import ConfigError
-from mm_description.nodes.parameters import declare_schema
+from mm_description.runtime.parameters import declare_schema
 from mm_description.schema import TOPIC_NAME_MAX, ParamSpec, ParamType, Schema, topic_name_problem, topic_spec
 
 RATE = ParamSpec("rate_hz", ParamType.DOUBLE, 500.0, "control rate", "Hz", (1.0, 10000.0))

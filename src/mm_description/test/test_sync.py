@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from mm_description.sync import StampSync
+from mm_description.runtime.sync import StampSync
 
 
 def test_releases_a_set_only_when_every_input_of_the_stamp_is_in() -> None:

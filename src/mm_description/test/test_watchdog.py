@@ -9,14 +9,15 @@ import textwrap
 
 import pytest
 
-from mm_description.watchdog import ExitTimer
+from mm_description.runtime.watchdog import ExitTimer
 
 #: Wall seconds a child process gets: a failure bound, never a timing assertion.
 CHILD_TIMEOUT_S = 60.0
 
 
 def _run(body: str) -> subprocess.CompletedProcess[str]:
-    code = "import ctypes, sys, time\nfrom mm_description.watchdog import bounded_teardown\n" + textwrap.dedent(body)
+    code = ("import ctypes, sys, time\nfrom mm_description.runtime.watchdog import bounded_teardown\n"
+            + textwrap.dedent(body))
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=CHILD_TIMEOUT_S,
                           check=False)
 

@@ -1,7 +1,7 @@
 """Configuration of the bridge node: its parameter schema and one frozen, validated dataclass (no ROS).
 
 :data:`PARAMETERS` says what each parameter is, once (type, default, unit, range or choices, meaning).
-The node declares them from it (:func:`mm_description.nodes.parameters.declare_schema`) and builds a
+The node declares them from it (:func:`mm_description.runtime.parameters.declare_schema`) and builds a
 :class:`BridgeConfig`; an invalid value fails at start with a
 :class:`~mm_description.errors.ConfigError` that names the parameter, the value and the allowed range.
 """

@@ -1,7 +1,7 @@
 """Messages <-> arrays for the bridge (the only mm_sim module besides nodes/ that imports ROS messages).
 
 Layouts: :mod:`mm_description.topics`. Every outgoing stamp is the sim time t_k of the tick (stamps and
-/diagnostics: :mod:`mm_description.nodes`).
+/diagnostics: :mod:`mm_description.runtime`).
 The fill_* functions write into a preallocated message (cheap per tick); parse_effort validates an
 incoming command and raises :class:`CommandRejected` with the reason.
 """

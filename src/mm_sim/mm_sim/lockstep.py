@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from mm_description.sync import StampSync
+from mm_description.runtime.sync import StampSync
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]

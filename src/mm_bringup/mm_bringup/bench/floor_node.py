@@ -2,9 +2,9 @@
 
 bridge -> trajectory generator -> platform controller -> arm controller -> bridge, recorder beside: the
 same nodes, the same topics, message types and QoS (:mod:`mm_description.topics`,
-:func:`mm_description.nodes.qos.contract_qos`), the same subscriptions per node (``use_sim_time`` on
+:func:`mm_description.runtime.qos.contract_qos`), the same subscriptions per node (``use_sim_time`` on
 every node but the bridge, so each has its /clock TimeSource), each node on an EventsExecutor
-(:mod:`mm_description.nodes.process`). A node publishes its outputs, stamped t_k, as soon as it holds
+(:mod:`mm_description.runtime.process`). A node publishes its outputs, stamped t_k, as soon as it holds
 every input of tick k; no model, no law, no plant, no bag. The bridge's wall time per tick is the
 cost of the messages alone: the floor under the ``graph`` rows.
 
@@ -103,8 +103,8 @@ def make_node(role: str, *, ticks: int, rate_hz: float):  # noqa: ANN201
     from rclpy.task import Future
 
     from mm_description import topics as T
-    from mm_description.nodes.qos import contract_qos
-    from mm_description.nodes.stamps import set_stamp, stamp_to_ns
+    from mm_description.runtime.qos import contract_qos
+    from mm_description.runtime.stamps import set_stamp, stamp_to_ns
 
     def _time(msg):  # noqa: ANN001, ANN202 - the tick stamp: Clock's clock, every other message's header stamp
         return msg.clock if hasattr(msg, "clock") else msg.header.stamp
@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.experimental.events_executor import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from mm_description.nodes.process import StopSignals, spin_until
+    from mm_description.runtime.process import StopSignals, spin_until
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:

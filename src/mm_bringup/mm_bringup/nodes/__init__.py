@@ -2,7 +2,7 @@
 
 The helpers turn a ``pkg/msg/Type`` string into its generated message class and a
 :class:`mm_bringup.bag.QosProfile` (a bag's offered QoS) into an rclpy ``QoSProfile``; a topic of the
-contract gets its QoS from :func:`mm_description.nodes.qos.contract_qos`.
+contract gets its QoS from :func:`mm_description.runtime.qos.contract_qos`.
 """
 
 from __future__ import annotations

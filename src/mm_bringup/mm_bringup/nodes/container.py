@@ -20,10 +20,10 @@ the run). If it hosts both the bridge and the recorder, it first spins
 until the recorder holds every per-tick message of every published tick (while its counts grow: the
 recorder's ``RUN_END_IDLE_S``), then finalizes the bag and exits 0. SIGINT and SIGTERM stop
 it at any time: the executor stops between two callbacks, a hosted recorder takes what DDS has
-already delivered to it (:class:`mm_description.nodes.process.Host`), every node is destroyed in reverse
+already delivered to it (:class:`mm_description.runtime.process.Host`), every node is destroyed in reverse
 start order (the recorder, started first, last: its bag is finalized with everything it took), exit 0.
-The hosting is :func:`mm_description.nodes.process.host`, which the recorder's own process runs too; the
-nodes take part through the interface of :mod:`mm_description.hosted` (the bridge a ``RunClock``, the
+The hosting is :func:`mm_description.runtime.process.host`, which the recorder's own process runs too; the
+nodes take part through the interface of :mod:`mm_description.runtime.hosted` (the bridge a ``RunClock``, the
 recorder a ``RunRecorder``). The signals are handled in Python, not by rclpy nor by the
 EventsExecutor: each of those shuts the context down under the running executor, which lost whole topics
 from the recorder's bag (tests/test_recorder_node.py).
@@ -43,7 +43,7 @@ import rclpy
 from rclpy.node import Node
 
 from mm_description.errors import ConfigError
-from mm_description.nodes.process import host
+from mm_description.runtime.process import host
 
 #: The class behind each node name outside the controllers ("module:Class"), imported only when hosted.
 NODE_CLASSES = {

@@ -56,10 +56,10 @@ from mm_bringup.view.config import NODE_NAME, PARAMETERS
 from mm_bringup.view.tf import JointTree, Transform
 from mm_description import topics
 from mm_description.errors import ConfigError
-from mm_description.nodes.parameters import declare_schema
-from mm_description.nodes.qos import contract_qos
-from mm_description.nodes.stamps import cdr_stamp_ns
-from mm_description.nodes.process import run_node
+from mm_description.runtime.parameters import declare_schema
+from mm_description.runtime.qos import contract_qos
+from mm_description.runtime.stamps import cdr_stamp_ns
+from mm_description.runtime.process import run_node
 
 #: Default TCP port of the server and the address it binds to.
 DEFAULT_PORT, DEFAULT_HOST = PARAMETERS["port"].default, PARAMETERS["host"].default
@@ -73,7 +73,7 @@ _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 def leads_with_stamp(definition: str) -> bool:
     """Whether the first field of a ``ros2msg`` definition is a ``std_msgs/Header`` or a ``builtin_interfaces/Time``:
-    the message's CDR then starts with the stamp (:func:`mm_description.nodes.stamps.cdr_stamp_ns`)."""
+    the message's CDR then starts with the stamp (:func:`mm_description.runtime.stamps.cdr_stamp_ns`)."""
     for line in definition.splitlines():
         field = line.split("#", 1)[0].split()
         if field:
@@ -144,7 +144,7 @@ class FoxgloveView(Node):
         return 0 if self._server is None else self._server.port
 
     def _stamp_ns(self, raw: bytes) -> int:
-        """Log time [ns] of a message that leads with its stamp (mm_description.nodes.stamps.cdr_stamp_ns); the
+        """Log time [ns] of a message that leads with its stamp (mm_description.runtime.stamps.cdr_stamp_ns); the
         latest /clock for an encapsulation other than plain CDR."""
         ns = cdr_stamp_ns(raw)
         return self._clock_ns if ns is None else ns

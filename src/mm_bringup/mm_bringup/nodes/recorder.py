@@ -34,13 +34,13 @@ Duration needs ``/clock`` to advance. Splitting bounds the recorder's memory: th
 index of about 1.2 kB per closed chunk until its file is finalized, and a chunk closes about every
 ``flush_period`` of wall time (4.3 MB in an hour-long unsplit run). 300 s of sim keeps it under about
 1 MB down to 0.35x real time. The process's mmap threshold is held
-(:func:`mm_description.allocator.hold_mmap_threshold`), so the chunk buffers do not raise its RSS in
+(:func:`mm_description.runtime.allocator.hold_mmap_threshold`), so the chunk buffers do not raise its RSS in
 steps. ``queue_depth`` bounds how far the recorder may fall behind: a reader's history overwrites
 samples not yet taken (10 s of a 1 kHz topic at the default; the writers' own depth (10000,
 ``mm_description.topics``) only holds samples not yet acknowledged, which DDS does on receipt, not
 when the recorder takes them). A loss is counted by ``mm run``.
 
-End of the run (:class:`mm_description.hosted.RunRecorder`). With ``exit_at_run_end``, once the bridge's
+End of the run (:class:`mm_description.runtime.hosted.RunRecorder`). With ``exit_at_run_end``, once the bridge's
 last ``/diagnostics`` report (``finished``) has arrived, and in a process that also hosts the bridge once
 it has stepped its last tick (:meth:`Recorder.drain`): when the bag holds its ``ticks`` messages of every
 per-tick topic recorded (:data:`mm_bringup.orchestration.graph.PER_TICK_TOPICS` and the desired velocity, those with at
@@ -70,13 +70,13 @@ from mm_bringup.orchestration.graph import PER_TICK_TOPICS
 from mm_bringup.nodes import message_class
 from mm_bringup.orchestration.recorder_config import NODE_NAME, PARAMETERS, RecorderConfig
 from mm_description import topics
-from mm_description.allocator import hold_mmap_threshold
-from mm_description.hosted import Progress, done_or_stalled
-from mm_description.nodes.parameters import declare_schema
-from mm_description.nodes.diagnostics import diagnostics_msg
-from mm_description.nodes.process import host
-from mm_description.nodes.qos import contract_qos
-from mm_description.nodes.stamps import cdr_stamp_ns, stamp_to_ns
+from mm_description.runtime.allocator import hold_mmap_threshold
+from mm_description.runtime.hosted import Progress, done_or_stalled
+from mm_description.runtime.parameters import declare_schema
+from mm_description.runtime.diagnostics import diagnostics_msg
+from mm_description.runtime.process import host
+from mm_description.runtime.qos import contract_qos
+from mm_description.runtime.stamps import cdr_stamp_ns, stamp_to_ns
 
 #: With exit_at_run_end, or after drain(): the wait for the bridge's last ticks ends when the per-tick counts have
 #: not grown for this many wall seconds (a recorder behind the bridge on a loaded machine is waited for).
@@ -104,7 +104,8 @@ class Recorder(Node):
         self._run_end_timer: Any = None
         per_tick = {*PER_TICK_TOPICS, topics.PLATFORM_DESIRED_VELOCITY.name}
         self._per_tick_names = tuple(n for t, n in self.config.topic_names if n and t.name in per_tick)
-        if not hold_mmap_threshold():  # chunk buffers mapped and unmapped: a flat RSS (mm_description.allocator)
+        # chunk buffers mapped and unmapped: a flat RSS (mm_description.runtime.allocator)
+        if not hold_mmap_threshold():
             self.get_logger().debug("no glibc mallopt: the allocator keeps its own mmap threshold")
         self._writer = BagWriter(
             self.config.output,
@@ -188,12 +189,12 @@ class Recorder(Node):
 
     def drain(self, end: Progress) -> None:
         """The bridge has ended at `end` (a process that hosts both): complete `finished` once the bag holds every
-        per-tick message of it (mm_description.hosted.RunRecorder)."""
+        per-tick message of it (mm_description.runtime.hosted.RunRecorder)."""
         if self._run_end_ticks is None:
             self._on_run_end(end.ticks, published=dict(end.published), realtime=end.realtime)
 
     def recorded(self) -> dict[str, int]:
-        """Messages recorded so far, per topic (mm_description.hosted.RunRecorder)."""
+        """Messages recorded so far, per topic (mm_description.runtime.hosted.RunRecorder)."""
         return self.counts
 
     def _on_run_end(self, ticks: int, *, published: dict[str, int], realtime: bool) -> None:
@@ -300,7 +301,7 @@ class Recorder(Node):
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``recorder``: record until SIGINT/SIGTERM (or the run's end), then finalize the bag.
 
-    The process hosts this one node (:func:`mm_description.nodes.process.host`, as the container does): rclpy's
+    The process hosts this one node (:func:`mm_description.runtime.process.host`, as the container does): rclpy's
     C++ EventsExecutor, and the signals handled in Python (the executor stops between two callbacks, then the
     bag is finalized with everything taken), not by rclpy."""
     argv = list(sys.argv if args is None else args)

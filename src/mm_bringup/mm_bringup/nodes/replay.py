@@ -44,8 +44,8 @@ from mm_bringup.nodes import message_class, rclpy_qos
 from mm_description import topics
 from mm_description.errors import ConfigError, MmError
 from mm_description.schema import ParamSpec, ParamType, Schema
-from mm_description.nodes.qos import contract_qos, wait_for_acks
-from mm_description.nodes.stamps import ns_to_stamp
+from mm_description.runtime.qos import contract_qos, wait_for_acks
+from mm_description.runtime.stamps import ns_to_stamp
 
 NODE_NAME = "replay"
 

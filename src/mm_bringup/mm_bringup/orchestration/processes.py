@@ -8,7 +8,7 @@ No node outlives its supervisor: on Linux each is started with a parent-death si
 (``prctl(PR_SET_PDEATHSIG, SIGTERM)``), so when the process that started it dies, even by SIGKILL,
 the kernel sends it SIGTERM, a stop (the recorder finalizes its bag). The kernel sends it when the
 *thread* that forked the child ends (prctl(2)), so it is set only by a group started from the main
-thread; the nodes also watch their parent themselves. Both halves: :mod:`mm_description.nodes.parent`.
+thread; the nodes also watch their parent themselves. Both halves: :mod:`mm_description.runtime.parent`.
 Pure Python (subprocess, signal); no ROS import.
 """
 
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mm_description.errors import MmError
-from mm_description.nodes.parent import parent_death_signal
+from mm_description.runtime.parent import parent_death_signal
 
 
 class ProcessError(MmError, RuntimeError):

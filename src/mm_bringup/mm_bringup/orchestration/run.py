@@ -46,7 +46,7 @@ from mm_bringup.orchestration.processes import NodeSpec, ProcessGroup, RunningNo
 from mm_bringup.orchestration.run_checks import PUBLISHED, RunChecks, bridge_report, check_run, loop_times
 from mm_bringup.orchestration.run_config import FOXGLOVE_VIEW, PreparedRun, RunOptions, prepare, write_params_file
 from mm_description.errors import ConfigError, MmError
-from mm_description.hosted import done_or_stalled
+from mm_description.runtime.hosted import done_or_stalled
 from mm_description.params import from_dict
 
 

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from mm_control import conversions as conv
 from mm_control.reference import Reference
 from mm_description import topics
-from mm_description.nodes.stamps import ns_to_stamp
+from mm_description.runtime.stamps import ns_to_stamp
 from mm_sim import conversions as sim_conv
 
 

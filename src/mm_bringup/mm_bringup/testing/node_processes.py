@@ -1,6 +1,6 @@
 """Node processes of a topic-level test: start named executables with parameters, stop them with SIGINT.
 
-A node must exit 0 on its SIGINT (mm_description.nodes.process does). One that does not within the
+A node must exit 0 on its SIGINT (mm_description.runtime.process does). One that does not within the
 timeout is killed, and its Python and native stacks (``py-spy dump --native``, when py-spy is installed,
 as ``./mm.sh`` installs it) are appended to its output, so that the failure says where it hung.
 Pure Python (subprocess, signal); no ROS import.

@@ -20,7 +20,7 @@ from rclpy.qos import QoSProfile
 
 from mm_bringup.nodes import message_class
 from mm_description import topics as T
-from mm_description.nodes.qos import contract_qos as topic_qos
+from mm_description.runtime.qos import contract_qos as topic_qos
 
 #: Upper bound to wait for a message [s]: a failure, never a timing assertion.
 TIMEOUT_S = 30.0

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from mm_bringup.bag import bag_info, read_messages
-from mm_description.nodes.stamps import stamp_to_ns
+from mm_description.runtime.stamps import stamp_to_ns
 
 #: Wall seconds a `mm run` may take before the test fails (start-up, the run, the analysis): a failure bound.
 RUN_TIMEOUT_S = 600.0

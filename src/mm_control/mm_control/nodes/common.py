@@ -1,9 +1,9 @@
 """What every mm_control node shares: parameters with descriptors, live gains, rejection counters with
 throttled logs, /diagnostics, and the controllers' robot interface (frames, joints, /odom and /joint_states).
 
-QoS, stamps, the /diagnostics builder and the throttled log come from :mod:`mm_description.nodes`.
+QoS, stamps, the /diagnostics builder and the throttled log come from :mod:`mm_description.runtime`.
 
-Their ``main()`` is :func:`mm_description.nodes.process.run_node`."""
+Their ``main()`` is :func:`mm_description.runtime.process.run_node`."""
 
 from __future__ import annotations
 
@@ -17,11 +17,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mm_description import topics
 from mm_description.errors import ConfigError
 from mm_description.schema import Schema
-from mm_description.nodes.diagnostics import ThrottledLog, diagnostics_msg
-from mm_description.nodes.parameters import declare_schema
-from mm_description.nodes.qos import contract_qos
-from mm_description.nodes.stamps import ns_to_s, stamp_to_ns
-from mm_description.sync import StampSync
+from mm_description.runtime.diagnostics import ThrottledLog, diagnostics_msg
+from mm_description.runtime.parameters import declare_schema
+from mm_description.runtime.qos import contract_qos
+from mm_description.runtime.stamps import ns_to_s, stamp_to_ns
+from mm_description.runtime.sync import StampSync
 from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult

@@ -20,8 +20,8 @@ from typing import Any
 from mm_description import topics
 from mm_description.dynamics import Model
 from mm_description.errors import ConfigError
-from mm_description.nodes.process import run_node
-from mm_description.nodes.robot_parameters import MODEL, declare_robot
+from mm_description.runtime.process import run_node
+from mm_description.runtime.robot_parameters import MODEL, declare_robot
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory

@@ -15,8 +15,8 @@ accepted one is accepted).
 from __future__ import annotations
 
 from mm_description import topics
-from mm_description.nodes.process import run_node
-from mm_description.nodes.robot_parameters import MODEL, declare_robot
+from mm_description.runtime.process import run_node
+from mm_description.runtime.robot_parameters import MODEL, declare_robot
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from geometry_msgs.msg import PointStamped

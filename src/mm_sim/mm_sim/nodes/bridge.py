@@ -24,18 +24,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from mm_description import topics
-from mm_description.hosted import Progress
-from mm_description.nodes.diagnostics import ThrottledLog, diagnostics_msg
-from mm_description.nodes.parameters import declare_schema
-from mm_description.nodes.process import run_node
-from mm_description.nodes.qos import contract_qos as qos
-from mm_description.nodes.qos import wait_for_acks
-from mm_description.nodes.stamps import ns_to_stamp, stamp_to_ns
+from mm_description.runtime.hosted import Progress
+from mm_description.runtime.diagnostics import ThrottledLog, diagnostics_msg
+from mm_description.runtime.parameters import declare_schema
+from mm_description.runtime.process import run_node
+from mm_description.runtime.qos import contract_qos as qos
+from mm_description.runtime.qos import wait_for_acks
+from mm_description.runtime.stamps import ns_to_stamp, stamp_to_ns
 from mm_description.urdf import generate_urdf
 from mm_sim import conversions as conv
 from mm_sim.bridge_config import PARAMETERS, BridgeConfig, Mode
 from mm_sim.bridge_status import bridge_status
-from mm_description.nodes.robot_parameters import ROBOT, declare_robot
+from mm_description.runtime.robot_parameters import ROBOT, declare_robot
 from mm_sim.config import Drive, HardwareConfig, load_hardware_file, load_preset
 from mm_sim.lockstep import ARM, WHEEL, Advance, Lockstep, Rejected
 from mm_sim.loop_stats import LoopStats
@@ -99,7 +99,7 @@ class Bridge(Node):
         #: Warnings throttled per key (a topic; lockstep timeouts): one busy topic never hides another.
         self._throttled_log = ThrottledLog(self.get_logger().warning, LOG_PERIOD_S)
         self.done = False
-        #: Completed by _finish, after the last tick: ends the process's spin (mm_description.hosted.RunClock).
+        #: Completed by _finish, after the last tick: ends the process's spin (mm_description.runtime.hosted.RunClock).
         self.finished: Future = Future()
         #: Wall-clock periods of the control loop (both modes), reported in the final /diagnostics.
         self.loop_stats = LoopStats(cfg.control_dt)
@@ -304,7 +304,7 @@ class Bridge(Node):
             stamp_ns=stamp_to_ns(stamp), hardware_id="mm_sim", float_digits=None))
 
     def progress(self) -> Progress:
-        """Ticks stepped and messages published per per-tick topic (mm_description.hosted.RunClock)."""
+        """Ticks stepped and messages published per per-tick topic (mm_description.runtime.hosted.RunClock)."""
         return Progress(ticks=int(self.sim.k), published=dict(self.published),
                         realtime=self.cfg.mode is Mode.REALTIME)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from rclpy.node import Node
 
-from mm_description.nodes.parameters import declare_schema
+from mm_description.runtime.parameters import declare_schema
 from mm_description.params import PAPER, RobotParams, apply_overrides, field_names
 from mm_description.schema import ParamSpec, ParamType, Schema
 

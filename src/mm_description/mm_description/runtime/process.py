@@ -4,7 +4,7 @@ controllers (:func:`run_node`), and the container and the recorder, which host t
     rclpy.init (no rclpy signal handlers) -> EventsExecutor -> SIGINT/SIGTERM handlers (Python)
     -> construct the node -> spin until it is done or a signal arrives -> destroy_node -> try_shutdown
 
-The last two steps, the middleware's teardown, run under :func:`mm_description.watchdog.bounded_teardown`:
+The last two steps, the middleware's teardown, run under :func:`mm_description.runtime.watchdog.bounded_teardown`:
 if they hang, the process still ends, with status 0 and its stacks on stderr.
 
 A signal never interrupts a callback: it completes a future, the executor returns between two
@@ -13,8 +13,8 @@ status: 0 when done or stopped by a signal, 2 when a parameter is invalid (the m
 
 A node outlives nothing: the process that started it (`mm run`, a launch, a shell) dying, even by
 SIGKILL, stops it the same way, at the next signal poll: the node is re-parented (to init or a
-subreaper), which :func:`~mm_description.nodes.parent.parent_exited` sees (one ``getppid`` per poll). `mm run`
-also has the kernel send SIGTERM (:func:`~mm_description.nodes.parent.parent_death_signal`).
+subreaper), which :func:`~mm_description.runtime.parent.parent_exited` sees (one ``getppid`` per poll). `mm run`
+also has the kernel send SIGTERM (:func:`~mm_description.runtime.parent.parent_death_signal`).
 
 Built around three facts of rclpy 7.1.6's C++ EventsExecutor (the first and last measured here, the
 leak held by tests/test_rclpy_events_executor.py; the second read in rclpy's events_executor.cpp):
@@ -51,9 +51,9 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from mm_description.errors import MmError
-from mm_description.hosted import RunClock, RunRecorder
-from mm_description.nodes.parent import PARENT_AT_START, parent_exited
-from mm_description.watchdog import bounded_teardown
+from mm_description.runtime.hosted import RunClock, RunRecorder
+from mm_description.runtime.parent import PARENT_AT_START, parent_exited
+from mm_description.runtime.watchdog import bounded_teardown
 
 #: Wall seconds of one executor call (it returns earlier when what it waits for completes).
 SPIN_S = 3600.0
@@ -181,8 +181,8 @@ class Host:
     """Several nodes of the graph in one process, in start order, on one EventsExecutor
     (:mod:`mm_bringup.nodes.container`; the recorder's own process hosts it alone).
 
-    The run ends with the hosted :class:`~mm_description.hosted.RunClock` (the bridge); without one, with
-    the hosted :class:`~mm_description.hosted.RunRecorder`'s `finished` (a recorder that ends the run by
+    The run ends with the hosted :class:`~mm_description.runtime.hosted.RunClock` (the bridge); without one, with
+    the hosted :class:`~mm_description.runtime.hosted.RunRecorder`'s `finished` (a recorder that ends the run by
     itself), else on SIGINT/SIGTERM. A hosted recorder then drains the clock's run and takes what DDS has
     delivered to it, the other nodes not dispatched any more (until nothing new comes for QUIET_S, at most
     QUIESCE_TIMEOUT_S; a second signal cuts this short). `signals.stop` completes on the first SIGINT/SIGTERM,
@@ -236,7 +236,7 @@ class Host:
     def close(self) -> None:
         """Shut the executor down, finalize every hosted recorder's files, then destroy every node, last started
         first, shut rclpy down and restore the signal handlers. The executor's and the middleware's teardown are
-        bounded (:func:`~mm_description.watchdog.bounded_teardown`); the rest runs even when a finalize fails,
+        bounded (:func:`~mm_description.runtime.watchdog.bounded_teardown`); the rest runs even when a finalize fails,
         whose error is raised at the end."""
         try:
             try:

@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from mm_description.nodes.stamps import ns_to_stamp
+from mm_description.runtime.stamps import ns_to_stamp
 
 
 def diagnostics_msg(*, name: str, level: bytes, message: str, values: Mapping[str, object], stamp_ns: int,

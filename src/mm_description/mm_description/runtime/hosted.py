@@ -1,4 +1,4 @@
-"""What a node offers the process that hosts it (:func:`mm_description.nodes.process.host`): pure, no rclpy.
+"""What a node offers the process that hosts it (:func:`mm_description.runtime.process.host`): pure, no rclpy.
 
 Two roles end a run. The node that steps the clock (the bridge) completes `finished` after its last tick
 and tells how far it got (:class:`Progress`). The node that records the run (the recorder) must take every
