@@ -23,11 +23,12 @@ COMMAND = "python -m mm_bringup.schema_docs"
 
 
 def _schemas() -> dict[str, tuple[str, Schema]]:
-    """Node name -> (README path relative to the repository, its schema)."""
+    """Node name -> (README path relative to the repository, its schema): every node of the graph
+    (:func:`mm_bringup.orchestration.graph.schemas`) and the live view."""
+    from mm_bringup.orchestration.graph import schemas  # noqa: PLC0415
     from mm_bringup.orchestration.recorder_config import PARAMETERS as RECORDER  # noqa: PLC0415
     from mm_bringup.view.config import PARAMETERS as VIEW  # noqa: PLC0415
     from mm_control.gains import node_parameters  # noqa: PLC0415
-    from mm_control.parameters import schemas as control_schemas  # noqa: PLC0415
     from mm_control.registry import node_owner  # noqa: PLC0415
     from mm_sim.bridge_config import PARAMETERS as BRIDGE  # noqa: PLC0415
 
@@ -43,11 +44,15 @@ def _schemas() -> dict[str, tuple[str, Schema]]:
         owner = node_owner(node)
         return owner is None or Path(mm_control.__file__).parent in Path(owner.gains_file).resolve().parents
 
-    out = {name: ("src/mm_control/README.md", with_file_defaults(schema)) for name, schema in control_schemas().items()
-           if shipped(name)}
-    out["bridge"] = ("src/mm_sim/README.md", BRIDGE)
-    out["recorder"] = ("src/mm_bringup/README.md", RECORDER)
-    out["foxglove_view"] = ("src/mm_bringup/README.md", VIEW)
+    # the README of each node outside mm_control; a controller's node and the trajectory generator: mm_control's
+    readmes = {BRIDGE.node: "src/mm_sim/README.md", RECORDER.node: "src/mm_bringup/README.md",
+               VIEW.node: "src/mm_bringup/README.md"}
+    out: dict[str, tuple[str, Schema]] = {}
+    for name, schema in {**schemas(), VIEW.node: VIEW}.items():
+        if name in readmes:
+            out[name] = (readmes[name], schema)
+        elif shipped(name):
+            out[name] = ("src/mm_control/README.md", with_file_defaults(schema))
     return out
 
 

@@ -178,6 +178,10 @@ class Schema(Mapping[str, ParamSpec]):
     def __len__(self) -> int:
         return len(self._specs)
 
+    def default(self, name: str) -> Any:
+        """The default of parameter `name`: what a config dataclass's field of that name defaults to."""
+        return self._specs[name].default
+
     def check_fields(self, instance: Any) -> None:
         """Validate, in place, every field of the dataclass `instance` this schema names (frozen too): each takes
         its converted value; an Enum field is checked by its value and kept. ConfigError for the first bad one."""

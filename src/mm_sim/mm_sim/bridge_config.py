@@ -111,10 +111,6 @@ PARAMETERS = Schema("bridge", (
 ))
 
 
-def _default(name: str) -> Any:
-    return PARAMETERS[name].default
-
-
 #: The fields of BridgeConfig that hold an enum (the parameter is its value).
 _ENUMS: dict[str, type[Enum]] = {"plant": PlantKind, "mode": Mode}
 
@@ -123,33 +119,33 @@ _ENUMS: dict[str, type[Enum]] = {"plant": PlantKind, "mode": Mode}
 class BridgeConfig:
     """The bridge's parameters (:data:`PARAMETERS` gives each one's meaning, unit, range and default)."""
 
-    plant: PlantKind = PlantKind(_default("plant"))
-    hardware: str = _default("hardware")
-    hardware_file: str = _default("hardware_file")
-    control_rate_hz: float = _default("control_rate_hz")
-    physics_rate_hz: float = _default("physics_rate_hz")
-    mode: Mode = Mode(_default("mode"))
-    lockstep_timeout_s: float = _default("lockstep_timeout_s")
-    first_tick_timeout_s: float = _default("first_tick_timeout_s")
-    watchdog_timeout_s: float = _default("watchdog_timeout_s")
-    seed: int = _default("seed")
-    duration_s: float = _default("duration_s")
-    q0: tuple[float, ...] = _default("q0")
-    K_dr: tuple[float, ...] = _default("K_dr")
-    wait_for_graph: bool = _default("wait_for_graph")
-    wait_for_recorder: bool = _default("wait_for_recorder")
-    wait_for_nodes: tuple[str, ...] = _default("wait_for_nodes")
-    wait_for_topics: tuple[str, ...] = _default("wait_for_topics")
-    diagnostics_period_ticks: int = _default("diagnostics_period_ticks")
-    publish_robot_description: bool = _default("publish_robot_description")
-    joint_states_topic: str = _default("joint_states_topic")
-    odom_topic: str = _default("odom_topic")
-    ground_truth_topic: str = _default("ground_truth_topic")
-    ground_truth_joint_states_topic: str = _default("ground_truth_joint_states_topic")
-    wheel_effort_topic: str = _default("wheel_effort_topic")
-    arm_effort_topic: str = _default("arm_effort_topic")
-    diagnostics_topic: str = _default("diagnostics_topic")
-    robot_description_topic: str = _default("robot_description_topic")
+    plant: PlantKind = PlantKind(PARAMETERS.default("plant"))
+    hardware: str = PARAMETERS.default("hardware")
+    hardware_file: str = PARAMETERS.default("hardware_file")
+    control_rate_hz: float = PARAMETERS.default("control_rate_hz")
+    physics_rate_hz: float = PARAMETERS.default("physics_rate_hz")
+    mode: Mode = Mode(PARAMETERS.default("mode"))
+    lockstep_timeout_s: float = PARAMETERS.default("lockstep_timeout_s")
+    first_tick_timeout_s: float = PARAMETERS.default("first_tick_timeout_s")
+    watchdog_timeout_s: float = PARAMETERS.default("watchdog_timeout_s")
+    seed: int = PARAMETERS.default("seed")
+    duration_s: float = PARAMETERS.default("duration_s")
+    q0: tuple[float, ...] = PARAMETERS.default("q0")
+    K_dr: tuple[float, ...] = PARAMETERS.default("K_dr")
+    wait_for_graph: bool = PARAMETERS.default("wait_for_graph")
+    wait_for_recorder: bool = PARAMETERS.default("wait_for_recorder")
+    wait_for_nodes: tuple[str, ...] = PARAMETERS.default("wait_for_nodes")
+    wait_for_topics: tuple[str, ...] = PARAMETERS.default("wait_for_topics")
+    diagnostics_period_ticks: int = PARAMETERS.default("diagnostics_period_ticks")
+    publish_robot_description: bool = PARAMETERS.default("publish_robot_description")
+    joint_states_topic: str = PARAMETERS.default("joint_states_topic")
+    odom_topic: str = PARAMETERS.default("odom_topic")
+    ground_truth_topic: str = PARAMETERS.default("ground_truth_topic")
+    ground_truth_joint_states_topic: str = PARAMETERS.default("ground_truth_joint_states_topic")
+    wheel_effort_topic: str = PARAMETERS.default("wheel_effort_topic")
+    arm_effort_topic: str = PARAMETERS.default("arm_effort_topic")
+    diagnostics_topic: str = PARAMETERS.default("diagnostics_topic")
+    robot_description_topic: str = PARAMETERS.default("robot_description_topic")
 
     def __post_init__(self) -> None:
         PARAMETERS.check_fields(self)

@@ -13,6 +13,10 @@ the plant, between two ticks. :func:`sampled_arm_radius` then takes the exact di
 period dt the arm's velocity obeys M22 w' = -B w + tau, tau = -K_dr w held from one tick earlier, so
 w_{k+1} = A w_k - G w_{k-1} with A = expm(-M22^-1 B dt), G = (M22^-1 B)^-1 (I - A) M22^-1 K_dr; it is
 stable when the spectral radius of [[A, -G], [I, 0]] is below 1. With B = 0 that is max lambda dt < 1.
+
+The functions that compute a rate import M22's Pinocchio model (:func:`mm_description.arm_modes.arm_inertias`)
+when called, so the bridge's parameter schema (:mod:`mm_sim.bridge_config`), which reads :data:`K_DR_PAPER`, loads
+no Pinocchio.
 """
 
 from __future__ import annotations
@@ -22,7 +26,6 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mm_description.arm_modes import arm_inertias, arm_mode_rates
 from mm_description.errors import ConfigError
 from mm_description.params import RobotParams
 
@@ -37,6 +40,8 @@ def arm_mode_rate(params: RobotParams, *, armature: bool, K_dr: Sequence[float] 
     `K_dr`: the diagonal of K_dr [N m s/rad]. q2 in [-pi/2, 0.8 pi], q3 in [-0.8 pi, 0.8 pi] (the
     URDF limits).
     """
+    from mm_description.arm_modes import arm_inertias, arm_mode_rates  # noqa: PLC0415 - Pinocchio (module docstring)
+
     K = np.asarray(K_dr, dtype=float)
     if K.shape != (3,) or not np.isfinite(K).all() or (K <= 0.0).any():
         raise ConfigError("K_dr", list(K_dr), "three finite values > 0")
@@ -78,6 +83,8 @@ def sampled_arm_radius(control_rate_hz: float, params: RobotParams, *, armature:
     `damping`: the drive's B on each servo [N m s/rad] (0: torque drive). Below 1: the loop is stable.
     """
     from scipy.linalg import expm  # noqa: PLC0415 - 0.2 s to import; every `mm` command imports this module
+
+    from mm_description.arm_modes import arm_inertias  # noqa: PLC0415 - Pinocchio (module docstring)
 
     K = np.diag(np.asarray(K_dr, dtype=float))
     dt = 1.0 / float(control_rate_hz)

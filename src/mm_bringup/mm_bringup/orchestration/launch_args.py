@@ -23,6 +23,7 @@ from typing import Any
 from mm_bringup.orchestration import graph
 from mm_bringup.orchestration.graph import node_command, node_names
 from mm_bringup.orchestration.run_checks import parse_budget
+from mm_bringup.view.config import NODE_NAME as FOXGLOVE_VIEW
 from mm_control import registry
 from mm_description.errors import ConfigError
 from mm_sim.bridge_config import PARAMETERS as BRIDGE
@@ -56,7 +57,7 @@ DEFAULTS: dict[str, str] = {
 #: Nodes a launch may leave out for a user's own (`mm run --without`), over every registered controller.
 REPLACEABLE: tuple[str, ...] = tuple(sorted({n for c in CONTROLLERS for n in graph.replaceable(c)}))
 #: Nodes whose death does not end the run: observers outside the contract.
-OBSERVERS: tuple[str, ...] = ("foxglove_view",)
+OBSERVERS: tuple[str, ...] = (FOXGLOVE_VIEW,)
 
 #: The package of each executable of the graph (``ros2 run <package> <executable>``).
 PACKAGES: dict[str, str] = {
@@ -64,7 +65,7 @@ PACKAGES: dict[str, str] = {
     "trajectory_generator": "mm_control",
     graph.CONTROLLER_HOST: "mm_control",
     "recorder": "mm_bringup",
-    "foxglove_view": "mm_bringup",
+    FOXGLOVE_VIEW: "mm_bringup",
 }
 
 
@@ -184,7 +185,7 @@ def plan(values: Mapping[str, str]) -> LaunchPlan:
         bag = default_output()
     nodes = []
     if port is not None:  # first, as `mm run` starts it: it sees the graph form
-        nodes.append(LaunchNode("foxglove_view", PACKAGES["foxglove_view"], "foxglove_view",
+        nodes.append(LaunchNode(FOXGLOVE_VIEW, PACKAGES[FOXGLOVE_VIEW], FOXGLOVE_VIEW,
                                 {"use_sim_time": True, "port": port}))
     for name in node_names(controller, without):
         if name == "recorder" and not record:

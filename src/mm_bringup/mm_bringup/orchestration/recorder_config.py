@@ -78,10 +78,6 @@ PARAMETERS = Schema(NODE_NAME, (
 ))
 
 
-def _default(name: str) -> Any:
-    return PARAMETERS[name].default
-
-
 @dataclass(frozen=True)
 class RecorderConfig:
     """Validated parameters of the recorder (:data:`PARAMETERS` gives units and ranges).
@@ -92,14 +88,14 @@ class RecorderConfig:
 
     output: str
     topic_names: tuple[tuple[Topic, str], ...]
-    chunk_size: int = _default("chunk_size")
-    flush_period: float = _default("flush_period")
-    max_bagfile_duration: float = _default("max_bagfile_duration")
-    max_bagfile_size: int = _default("max_bagfile_size")
-    diagnostics_period: float = _default("diagnostics_period")
-    queue_depth: int = _default("queue_depth")
-    compression: str = _default("compression")
-    exit_at_run_end: bool = _default("exit_at_run_end")
+    chunk_size: int = PARAMETERS.default("chunk_size")
+    flush_period: float = PARAMETERS.default("flush_period")
+    max_bagfile_duration: float = PARAMETERS.default("max_bagfile_duration")
+    max_bagfile_size: int = PARAMETERS.default("max_bagfile_size")
+    diagnostics_period: float = PARAMETERS.default("diagnostics_period")
+    queue_depth: int = PARAMETERS.default("queue_depth")
+    compression: str = PARAMETERS.default("compression")
+    exit_at_run_end: bool = PARAMETERS.default("exit_at_run_end")
 
     def __post_init__(self) -> None:
         if not self.output:

@@ -21,6 +21,7 @@ import yaml
 
 from mm_bringup.orchestration.graph import (check_parameter, check_without, controller_spec, node_names,
                                             per_tick_topics, schemas)
+from mm_bringup.view.config import NODE_NAME as VIEW_NODE
 from mm_control.registry import DEFAULT
 from mm_description.errors import ConfigError
 from mm_description.files import check_directory_path, parse_yaml
@@ -31,7 +32,7 @@ from mm_sim.config import HardwareConfig, load_hardware_file, load_preset
 from mm_sim.plant import PlantKind
 
 #: Executable (and node name) of the live Foxglove view (`--foxglove`); not essential to the run.
-FOXGLOVE_VIEW = "foxglove_view"
+FOXGLOVE_VIEW = VIEW_NODE
 
 
 @dataclass(frozen=True, kw_only=True)
