@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from mm_bringup.processes import (NodeSpec, ProcessError, ProcessGroup, parent_death_signal, ros_environment,
-                                  run_processes)
+from mm_bringup.orchestration.processes import (NodeSpec, ProcessError, ProcessGroup, parent_death_signal,
+                                                ros_environment, run_processes)
 
 
 def _script(tmp_path: Path, name: str, body: str) -> str:
@@ -89,7 +89,7 @@ def test_a_node_gets_sigterm_when_its_supervisor_is_killed(tmp_path: Path) -> No
                     "signal.signal(signal.SIGTERM, lambda *_: (print('got SIGTERM', flush=True), sys.exit(0)))\n"
                     "print('ready', flush=True)\ntime.sleep(60)")
     supervisor = _script(tmp_path, "supervisor", "import os, sys, time\nfrom pathlib import Path\n"
-                         "from mm_bringup.processes import NodeSpec, ProcessGroup\n"
+                         "from mm_bringup.orchestration.processes import NodeSpec, ProcessGroup\n"
                          "group = ProcessGroup(env=dict(os.environ), log_dir=Path(sys.argv[2]))\n"
                          "group.start(NodeSpec(name='child', executable=sys.argv[1]))\ntime.sleep(60)")
     log = tmp_path / "logs" / "child.log"
@@ -117,7 +117,7 @@ def test_only_a_group_started_from_the_main_thread_sets_the_parent_death_signal(
 
 
 def test_the_wait_for_the_bag_lasts_while_the_recorder_progresses_and_ends_when_it_stalls() -> None:
-    from mm_description.hosted import done_or_stalled
+    from mm_description.runtime.hosted import done_or_stalled
 
     now, count = [0.0], [0]
     check = done_or_stalled(lambda: count[0] >= 1000, lambda: count[0], idle_s=3.0, clock=lambda: now[0])

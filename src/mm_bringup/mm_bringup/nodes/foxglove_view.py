@@ -21,7 +21,7 @@ client subscribes to it, so a Foxglove that connects late still gets the URDF.
 
 One more channel, :data:`TF_TOPIC` (``foxglove.FrameTransforms``, the SDK's own schema and protobuf encoding),
 carries what robot_state_publisher and the odometry would put on tf, computed by
-:class:`mm_bringup.view_tf.JointTree` from the URDF received: ``odom`` -> ``base_link`` from each ``/odom``,
+:class:`mm_bringup.view.tf.JointTree` from the URDF received: ``odom`` -> ``base_link`` from each ``/odom``,
 every movable joint from each ``/joint_states`` (log time the message's stamp), and the fixed joints once per
 subscribing client and per URDF (log time the latest ``/clock``). Nothing is decoded while no client
 subscribes to it. The ROS graph has no /tf: bags hold the contract only.
@@ -31,7 +31,7 @@ its readers are keep-last, so a view that falls behind loses its oldest samples 
 never wait; a message goes out only while a client subscribes to its topic, and the server drops a
 slow client's oldest messages rather than wait (``message_backlog_size``).
 
-Parameters (read at start, read-only): :data:`mm_bringup.view_config.PARAMETERS` (``port``, ``host``),
+Parameters (read at start, read-only): :data:`mm_bringup.view.config.PARAMETERS` (``port``, ``host``),
 tabled in the package README; ``use_sim_time`` defaults to true for this node.
 Exit status: 0 when stopped by SIGINT/SIGTERM, 2 on a bad parameter or a port that cannot be bound.
 """
@@ -52,14 +52,14 @@ from rosbags.typesys import Stores, get_typestore
 
 from mm_bringup.bag import message_definition
 from mm_bringup.nodes import message_class
-from mm_bringup.view_config import NODE_NAME, PARAMETERS
-from mm_bringup.view_tf import JointTree, Transform
+from mm_bringup.view.config import NODE_NAME, PARAMETERS
+from mm_bringup.view.tf import JointTree, Transform
 from mm_description import topics
 from mm_description.errors import ConfigError
-from mm_description.nodes.parameters import declare_schema
-from mm_description.nodes.qos import contract_qos
-from mm_description.nodes.stamps import cdr_stamp_ns
-from mm_description.nodes.process import run_node
+from mm_description.runtime.parameters import declare_schema
+from mm_description.runtime.qos import contract_qos
+from mm_description.runtime.stamps import cdr_stamp_ns
+from mm_description.runtime.process import run_node
 
 #: Default TCP port of the server and the address it binds to.
 DEFAULT_PORT, DEFAULT_HOST = PARAMETERS["port"].default, PARAMETERS["host"].default
@@ -73,7 +73,7 @@ _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 def leads_with_stamp(definition: str) -> bool:
     """Whether the first field of a ``ros2msg`` definition is a ``std_msgs/Header`` or a ``builtin_interfaces/Time``:
-    the message's CDR then starts with the stamp (:func:`mm_description.nodes.stamps.cdr_stamp_ns`)."""
+    the message's CDR then starts with the stamp (:func:`mm_description.runtime.stamps.cdr_stamp_ns`)."""
     for line in definition.splitlines():
         field = line.split("#", 1)[0].split()
         if field:
@@ -144,7 +144,7 @@ class FoxgloveView(Node):
         return 0 if self._server is None else self._server.port
 
     def _stamp_ns(self, raw: bytes) -> int:
-        """Log time [ns] of a message that leads with its stamp (mm_description.nodes.stamps.cdr_stamp_ns); the
+        """Log time [ns] of a message that leads with its stamp (mm_description.runtime.stamps.cdr_stamp_ns); the
         latest /clock for an encapsulation other than plain CDR."""
         ns = cdr_stamp_ns(raw)
         return self._clock_ns if ns is None else ns

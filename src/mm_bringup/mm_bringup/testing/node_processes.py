@@ -1,6 +1,6 @@
 """Node processes of a topic-level test: start named executables with parameters, stop them with SIGINT.
 
-A node must exit 0 on its SIGINT (mm_description.nodes.process does). One that does not within the
+A node must exit 0 on its SIGINT (mm_description.runtime.process does). One that does not within the
 timeout is killed, and its Python and native stacks (``py-spy dump --native``, when py-spy is installed,
 as ``./mm.sh`` installs it) are appended to its output, so that the failure says where it hung.
 Pure Python (subprocess, signal); no ROS import.
@@ -15,7 +15,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from mm_bringup.processes import ProcessError, find_executable
+from mm_bringup.orchestration.processes import ProcessError, find_executable
 
 #: Wall seconds a node gets to exit after its SIGINT: a failure bound, never a timing assertion.
 STOP_TIMEOUT_S = 15.0
@@ -50,7 +50,7 @@ CONTROL_OUTPUTS: dict[str, str] = {
 
 def find_node_executable(name: str) -> str:
     """Path of executable `name`: beside this interpreter or on PATH (a pip or venv install,
-    :func:`mm_bringup.processes.find_executable`), else ``<prefix>/lib/<package>/<name>`` of a prefix of
+    :func:`mm_bringup.orchestration.processes.find_executable`), else ``<prefix>/lib/<package>/<name>`` of a prefix of
     ``AMENT_PREFIX_PATH`` (where colcon installs an ament_python package's console scripts)."""
     try:
         return find_executable(name)

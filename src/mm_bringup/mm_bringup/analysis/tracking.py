@@ -1,6 +1,6 @@
 """Bag analysis: the paper's Tables II-III (RMSE) and Figs. 5-12 from any bag of this graph.
 
-Works with no simulation running. Messages are decoded by :mod:`mm_bringup.decode` (the `rosbags`
+Works with no simulation running. Messages are decoded by :mod:`mm_bringup.analysis.decode` (the `rosbags`
 type store, an independent CDR implementation, no ROS import); every per-tick topic is aligned on its
 header stamp t_k. Errors follow the paper: platform errors x_r - x, y_r - y, phi_r - phi in `odom` over the
 whole run (Table II, Figs. 7-8), joint errors q_r_des - q over the steady-state window (Table III,
@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mm_bringup.bag import bag_info
-from mm_bringup.columns import read_topics
-from mm_bringup.decode import DECODERS, AnalysisError, TopicSeries, decode_topic, gain_changes
+from mm_bringup.analysis.columns import read_topics
+from mm_bringup.analysis.decode import DECODERS, AnalysisError, TopicSeries, decode_topic, gain_changes
 from mm_description import topics as T
 from mm_control.gains import check_gain
 from mm_description.errors import ConfigError
@@ -145,7 +145,7 @@ def _last_per_stamp(series: TopicSeries) -> TopicSeries:
 def load_run(bag_dir: str | Path, *, vectorized: bool = True) -> RunData:
     """Decode a bag into per-tick arrays on the stamps that every required topic has.
 
-    One pass over the bag (:func:`mm_bringup.columns.read_topics`); each topic decoded by
+    One pass over the bag (:func:`mm_bringup.analysis.columns.read_topics`); each topic decoded by
     :func:`decode_topic` (`vectorized`: see there). Of two messages of one topic with the same
     header stamp, the later one in the bag counts.
     """
@@ -236,26 +236,17 @@ def _quadratic_forms(a: Array, A: Array) -> Array:
 
 
 def _projections(model: Any, phi: Array, params: RobotParams) -> tuple[Array, Array]:
-    """P (n x 8 x 6, :meth:`mm_description.dynamics.Model.projection`) and S (n x 3 x 2, :func:`kinematics.S`)
+    """P (n x 8 x 6, :meth:`mm_description.dynamics.Model.projections_at`) and S (n x 3 x 2, :func:`kinematics.S`)
     at each heading `phi` [rad], all ticks at once.
 
-    Each entry is made by the same float operations, in the same order, as those functions make it
-    for one tick (cosine and sine by ``math``, as there), so each value is bit for bit the same.
+    Each entry of S is made by the same float operations, in the same order, as that function makes it for one
+    tick (cosine and sine by ``math``, as there), so each value is bit for bit the same.
     """
     c = np.fromiter(map(math.cos, phi.tolist()), dtype=float, count=len(phi))
     s = np.fromiter(map(math.sin, phi.tolist()), dtype=float, count=len(phi))
-    P = np.broadcast_to(model.projection_at(0.0, 0.0)[0], (len(phi), *model._P_buf.shape)).copy()  # noqa: SLF001
-    i = model._iv_base  # noqa: SLF001 - the rows Model._fill_projection writes
-    P[:, i, 0], P[:, i, 1], P[:, i + 1, 0], P[:, i + 1, 1], P[:, i + 2, 2] = c, s, -s, c, 1.0
-    k = 1.0 / (1.0 + params.d * params.d)
-    row2 = (-params.d * s * k, params.d * c * k, np.full(len(phi), k))
-    row1 = (c, s, np.zeros(len(phi)))
-    for idx, sign in zip(model._iv_wheels, (1.0, -1.0)):  # noqa: SLF001
-        for j in range(3):
-            P[:, idx, j] = (row1[j] + sign * params.L * row2[j]) / params.r
     S = np.zeros((len(phi), 3, 2))
     S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1], S[:, 2, 1] = c, -params.d * s, s, params.d * c, 1.0
-    return P, S
+    return model.projections_at(phi), S
 
 
 #: Seconds by which a tick's stamp may precede a gain change's and still count as computed with the new value
