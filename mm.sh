@@ -5,7 +5,7 @@
 #   ./mm.sh test [pytest args] the whole test suite
 #   ./mm.sh lint [ruff args]   ruff check of the repository (ruff.toml)
 #   ./mm.sh <mm subcommand>   any other `mm` command (analyze, compare, replay, bench, model)
-#   ./mm.sh shell             a shell with the environment set
+#   ./mm.sh shell [args]      a shell with the environment set (`./mm.sh shell -c CMD` runs CMD in it)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 venv="$root/.venv"
@@ -36,6 +36,8 @@ export PATH="$venv/bin:$PATH"
 export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# The graph's Fast DDS profile (a 100 ms writer heartbeat: mm_description.runtime.dds), unless yours is set.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$root/src/mm_description/mm_description/config/fastdds_profiles.xml}"
 export MPLBACKEND="${MPLBACKEND:-Agg}"
 
 cmd="${1:-run}"
@@ -43,6 +45,6 @@ cmd="${1:-run}"
 case "$cmd" in
   test)  cd "$root" && exec "$venv/bin/python" -m pytest "$@" ;;
   lint)  cd "$root" && exec "$venv/bin/ruff" check "$@" ;;
-  shell) exec "${SHELL:-bash}" ;;
+  shell) exec "${SHELL:-bash}" "$@" ;;
   *)     exec "$venv/bin/mm" "$cmd" "$@" ;;
 esac

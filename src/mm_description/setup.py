@@ -15,11 +15,12 @@ setup(
     # Namespace discovery: the data folders (urdf/, config/, ...) are part of the package, not stray packages.
     packages=find_namespace_packages(include=[package_name, f"{package_name}.*"], exclude=["*.__pycache__"]),
     include_package_data=True,
-    package_data={package_name: ["urdf/*.urdf"]},
+    package_data={package_name: ["urdf/*.urdf", "config/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml", "README.md"]),
         (f"share/{package_name}/urdf", glob("mm_description/urdf/*")),
+        (f"share/{package_name}/config", glob("mm_description/config/*.xml")),
     ],
     # A ROS 2 install provides these through package.xml (rosdep); pip users get them here.
     install_requires=["setuptools"],

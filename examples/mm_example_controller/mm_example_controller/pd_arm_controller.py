@@ -7,9 +7,10 @@ t_k are in, so exactly one command per state, with the state's stamp.
 
 Written against ROS message types: topic names and joint names are the experiment's contract (docs/graph.md),
 given here as parameters with the contract's values as defaults; the QoS is ROS's default (reliable, volatile).
-Its one mm import is the parent watch (`mm_description.runtime.parent.watch_parent`: the node stops when the
-process that started it dies), which its package depends on anyway; a node without mm copies its recipe
-(docs/extending.md). Before the first tick it reports on /diagnostics how many writers each of its
+Its mm imports are the parent watch (`mm_description.runtime.parent.watch_parent`: the node stops when the
+process that started it dies) and `mm_description.runtime.process.try_shutdown` (rclpy's, safe against its own
+signal handler's shutdown in another thread), which its package depends on anyway; a node without mm copies
+their recipes (docs/extending.md). Before the first tick it reports on /diagnostics how many writers each of its
 readers has matched (keys ``matched_publishers:<topic>``) and how many readers its writer has matched
 (``matched_subscriptions:<topic>``): the bridge holds the first tick until every node that reports them has
 matched every peer, so no message of tick 0 is lost on the volatile topics.
@@ -29,6 +30,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from mm_description.runtime.parent import watch_parent
+from mm_description.runtime.process import try_shutdown
 from mm_example_controller.pd import check_gains, pd_torque
 
 #: ROS's default QoS (reliable, volatile, keep last 10), which every topic of the experiment accepts.
@@ -129,7 +131,7 @@ def main(args: list[str] | None = None) -> int:
         node = PdArmController()
     except ValueError as exc:
         print(f"pd_arm_controller: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+        try_shutdown()
         return 2
     try:
         rclpy.spin(node)
@@ -141,7 +143,7 @@ def main(args: list[str] | None = None) -> int:
         if rclpy.ok():
             raise
     finally:
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from mm_description.runtime.dds import FASTDDS_PROFILES, PROFILES_VARIABLE
 from mm_bringup.orchestration.processes import (NodeSpec, ProcessError, ProcessGroup, parent_death_signal,
                                                 ros_environment, run_processes)
 
@@ -29,6 +30,8 @@ def test_environment_isolates_the_run() -> None:
     assert env["ROS_DOMAIN_ID"] == "77"
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert sys.prefix in env["AMENT_PREFIX_PATH"].split(os.pathsep)
+    assert env[PROFILES_VARIABLE] == str(FASTDDS_PROFILES)
+    assert ros_environment(domain_id=77, base={PROFILES_VARIABLE: "/mine.xml"})[PROFILES_VARIABLE] == "/mine.xml"
     with pytest.raises(ProcessError, match="0..232"):
         ros_environment(domain_id=300)
 

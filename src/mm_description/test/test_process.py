@@ -11,10 +11,11 @@ import threading
 
 import pytest
 import rclpy
+import rclpy.signals
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.task import Future
 
-from mm_description.runtime.process import STOP_SIGNALS, StopSignals, spin_until
+from mm_description.runtime.process import STOP_SIGNALS, StopSignals, spin_until, try_shutdown
 
 
 def test_the_first_signal_completes_stop_the_second_abort_and_later_ones_change_nothing() -> None:
@@ -247,3 +248,33 @@ def test_after_the_stop_signal_only_the_recorder_is_dispatched(ros_domain: int) 
     assert proc.returncode == 0, err
     seen = json.loads(out.strip().splitlines()[-1])
     assert seen["after"] == seen["before"] > 0, seen  # the worker's timer did not run while the recorder drained
+
+
+def test_try_shutdown_accepts_a_context_another_thread_shut_down_meanwhile(monkeypatch: pytest.MonkeyPatch) -> None:
+    context = rclpy.context.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    real = rclpy.try_shutdown
+
+    def raced(context: rclpy.context.Context | None = None) -> None:
+        real(context=context)  # what rclpy's signal-handler thread did between the check and the call
+        raise RuntimeError("failed to shutdown: rcl_shutdown already called on the given context")
+
+    monkeypatch.setattr(rclpy, "try_shutdown", raced)
+    try_shutdown(context)
+    assert not rclpy.ok(context=context)
+
+
+def test_try_shutdown_raises_an_error_that_left_the_context_running(monkeypatch: pytest.MonkeyPatch) -> None:
+    context = rclpy.context.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+
+    def fails(context: rclpy.context.Context | None = None) -> None:
+        raise RuntimeError("rmw_shutdown failed")
+
+    monkeypatch.setattr(rclpy, "try_shutdown", fails)
+    try:
+        with pytest.raises(RuntimeError, match="rmw_shutdown failed"):
+            try_shutdown(context)
+    finally:
+        monkeypatch.undo()
+        rclpy.try_shutdown(context=context)

@@ -13,7 +13,8 @@ alone when ``record`` is false) end the run. The bag is then checked as `mm run`
 (:func:`mm_bringup.orchestration.launch_args.end_of_run`: counts per tick, lost messages, a second writer on a topic,
 the real-time verdict, a divergence): the launch shuts down, exit status 0 ("run complete"), or 1 naming each
 failure. Any node that exits otherwise fails the launch: the node and its exit code are logged, the launch
-shuts down and exits 1. With
+shuts down and exits 1. Each node gets the graph's Fast DDS profile unless the environment names one
+(:mod:`mm_description.runtime.dds`). With
 ``record`` on, the bridge's first tick waits for the recorder (``wait_for_recorder``), so a recorder
 that cannot record stops the launch before it.
 Without a ROS install, use `mm run`.
@@ -21,6 +22,7 @@ Without a ROS install, use `mm run`.
 
 from __future__ import annotations
 
+import os
 import signal
 
 from launch import LaunchContext, LaunchDescription
@@ -36,6 +38,7 @@ from launch_ros.parameter_descriptions import ParameterValue
 from mm_bringup.orchestration.launch_args import (CONTROLLERS, DEFAULTS, HARDWARE_PRESETS, OBSERVERS, PLANTS,
                                                   REPLACEABLE, LaunchPlan, end_of_run, one_of, plan, trajectory_names)
 from mm_bringup.orchestration.run_checks import BUDGET_CHOICES, FAILING_SHARE
+from mm_description.runtime.dds import PROFILES_VARIABLE, dds_environment
 
 ARGUMENTS = {
     "controller": (DEFAULTS["controller"], f"control strategy: {one_of(CONTROLLERS)}"),
@@ -124,9 +127,11 @@ def _nodes(context: LaunchContext) -> list:
     run = plan({name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS})
     actions: list = []
     ended: set[str] = set()
+    env = dds_environment({PROFILES_VARIABLE: os.environ.get(PROFILES_VARIABLE, "")})  # a user's profile wins
     for spec in run.nodes:
         node = Node(package=spec.package, executable=spec.executable, name=spec.name,
-                    arguments=list(spec.arguments), parameters=[_typed(spec.parameters)], output="screen")
+                    arguments=list(spec.arguments), parameters=[_typed(spec.parameters)], output="screen",
+                    additional_env=dict(env))
         on_exit = OnProcessExit(target_action=node, on_exit=_on_exit(run, spec.name, ended))
         actions += [RegisterEventHandler(on_exit), node]
     return actions

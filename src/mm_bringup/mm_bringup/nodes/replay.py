@@ -44,6 +44,7 @@ from mm_bringup.nodes import message_class, rclpy_qos
 from mm_description import topics
 from mm_description.errors import ConfigError, MmError
 from mm_description.schema import ParamSpec, ParamType, Schema
+from mm_description.runtime.process import try_shutdown
 from mm_description.runtime.qos import contract_qos, wait_for_acks
 from mm_description.runtime.stamps import ns_to_stamp
 
@@ -248,7 +249,7 @@ def main(args: Sequence[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
     return code
 
 

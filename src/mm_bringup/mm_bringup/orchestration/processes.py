@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mm_description.errors import MmError
+from mm_description.runtime.dds import dds_environment
 from mm_description.runtime.parent import parent_death_signal
 
 
@@ -120,7 +121,8 @@ def lease_domain(*, low: int = 1, high: int = 232) -> DomainLease:
 
 def ros_environment(*, domain_id: int, localhost_only: bool = True,
                     base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment for the nodes of one run: its own domain, discovery on loopback by default."""
+    """Environment for the nodes of one run: its own domain, discovery on loopback by default, the graph's Fast DDS
+    profile unless the caller names one (:mod:`mm_description.runtime.dds`)."""
     if not 0 <= domain_id <= 232:
         raise ProcessError(f"ROS_DOMAIN_ID = {domain_id} is invalid; allowed: 0..232")
     env = dict(os.environ if base is None else base)
@@ -128,6 +130,7 @@ def ros_environment(*, domain_id: int, localhost_only: bool = True,
     if localhost_only:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    dds_environment(env)
     prefix = str(Path(sys.prefix))
     paths = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     if prefix not in paths:

@@ -46,6 +46,7 @@ from mm_bringup.orchestration.processes import NodeSpec, ProcessGroup, RunningNo
 from mm_bringup.orchestration.run_checks import PUBLISHED, RunChecks, bridge_report, check_run, loop_times
 from mm_bringup.orchestration.run_config import FOXGLOVE_VIEW, PreparedRun, RunOptions, prepare, write_params_file
 from mm_description.errors import ConfigError, MmError
+from mm_description.runtime.dds import PROFILES_VARIABLE
 from mm_description.runtime.hosted import done_or_stalled
 from mm_description.params import from_dict
 
@@ -158,6 +159,7 @@ def _execute(run: PreparedRun, domain: int, clock: PhaseClock,
     t_start = time.monotonic()
     group = ProcessGroup(env=env, log_dir=run.out / "logs")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    os.environ[PROFILES_VARIABLE] = env[PROFILES_VARIABLE]  # the supervisor's own participant, too
     supervisor = None
     progress = _Progress(run.duration_s, enabled=run.options.progress)
     exit_codes: dict[str, int] = {}
@@ -253,7 +255,11 @@ def _execute(run: PreparedRun, domain: int, clock: PhaseClock,
         failures.append("interrupted by the user")
     finally:
         stopping = time.monotonic()
-        exit_codes = group.stop()
+        # The recorder last: a writer's stop waits for its last samples to be acknowledged (the bridge's does).
+        last = [n for n in group.nodes if n == "recorder"]
+        exit_codes = group.stop([n for n in group.nodes if n not in last])
+        if last:
+            exit_codes.update(group.stop(last))
         clock.parts["stop: SIGINT until every node exited"] = time.monotonic() - stopping
         if supervisor is not None:
             supervisor.close()

@@ -12,6 +12,8 @@ from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 
+from mm_description.runtime.dds import dds_environment
+
 #: The project's launch file.
 LAUNCH_FILE = Path(str(resources.files("mm_bringup") / "launch" / "experiment.launch.py"))
 #: What ``ros2 launch FILE name:=value ...`` does with launch's Python API; exits with the launch's status.
@@ -33,9 +35,10 @@ LAUNCH_TIMEOUT_S = 240.0
 def start_launch(domain: int, out: Path, *args: str, env: Mapping[str, str] | None = None,
                  launch_file: Path = LAUNCH_FILE) -> subprocess.Popen[str]:
     """`launch_file` with `args` (``name:=value``) on ROS domain `domain`, discovery on localhost, its log in
-    ``out/launch.log``, in the environment `env` (default: this process's)."""
-    environment = dict(os.environ if env is None else env, ROS_DOMAIN_ID=str(domain),
-                       ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    ``out/launch.log``, in the environment `env` (default: this process's) with the graph's Fast DDS profile
+    unless `env` names one (:mod:`mm_description.runtime.dds`)."""
+    environment = dds_environment(dict(os.environ if env is None else env, ROS_DOMAIN_ID=str(domain),
+                                       ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
     out.mkdir(parents=True, exist_ok=True)
     with (out / "launch.log").open("w") as log:
         return subprocess.Popen([sys.executable, "-c", RUNNER, str(launch_file), *args], env=environment,

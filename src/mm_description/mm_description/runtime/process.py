@@ -44,6 +44,7 @@ from typing import Any
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
@@ -170,6 +171,17 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None, *,
         rclpy.try_shutdown()
     return 0
 
+
+
+def try_shutdown(context: Context | None = None) -> None:
+    """``rclpy.try_shutdown`` for a process that keeps rclpy's own signal handlers (a user's node, ``replay``):
+    their thread may shut the context down between try_shutdown's check and its own call, and rcl then raises
+    (ros2/rclpy#1352). A context found shut down after that error is what was asked; any other error is raised."""
+    try:
+        rclpy.try_shutdown(context=context)
+    except RuntimeError:
+        if rclpy.ok(context=context):
+            raise
 
 #: Wall seconds without a new message after which a hosted recorder is deemed to have taken everything.
 QUIET_S = 0.05

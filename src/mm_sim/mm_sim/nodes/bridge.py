@@ -47,8 +47,12 @@ from mm_sim.sim import HOLD, Simulator, make_plant
 RECORDER = "recorder"
 #: Wall seconds between two warnings of one kind (rejected commands of one topic; lockstep timeouts).
 LOG_PERIOD_S = 1.0
-#: Wall seconds, in all, the last tick's messages get to be acknowledged by every reader before the bridge ends.
-ACK_TIMEOUT_S = 1.0
+#: Wall seconds, in all, the last tick's messages get to be acknowledged by every reader before the bridge ends
+#: (a lost sample is sent again on the writer's heartbeat, every 0.1 s with the graph's profile:
+#: mm_description.runtime.dds). Below the 5 s a supervisor leaves a SIGINT before its SIGTERM.
+ACK_TIMEOUT_S = 3.0
+#: The same wait when a signal stops the bridge before its end, within the process's bounded teardown (4 s).
+ACK_TEARDOWN_S = 2.0
 
 
 class Bridge(Node):
@@ -220,9 +224,7 @@ class Bridge(Node):
         # each per-tick topic of the run holds exactly duration_ticks messages.
         self._lockstep.stop()
         self._publish_diagnostics(ns_to_stamp(self.sim.k * self._dt_ns), final=True)
-        # Reliable delivery of the last messages before the process exits (bounded wait).
-        wait_for_acks((self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_truth_joints,
-                       self.pub_diag), ACK_TIMEOUT_S)
+        self._deliver(ACK_TIMEOUT_S)
         self.done = True
         self.finished.set_result(True)
 
@@ -308,7 +310,17 @@ class Bridge(Node):
         return Progress(ticks=int(self.sim.k), published=dict(self.published),
                         realtime=self.cfg.mode is Mode.REALTIME)
 
+    def _deliver(self, timeout_s: float) -> None:
+        """Wait (at most `timeout_s` [s]) until every reader has acknowledged every message the bridge published,
+        so that none is lost with the process; a writer still waiting by then is logged."""
+        pending = wait_for_acks((self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth,
+                                 self.pub_truth_joints, self.pub_diag), timeout_s)
+        if pending:
+            self.get_logger().warning(f"not acknowledged by every reader within {timeout_s} s: {', '.join(pending)}")
+
     def destroy_node(self) -> None:
+        if not self.done and self.context.ok():  # stopped by a signal: the ticks published so far still arrive
+            self._deliver(ACK_TEARDOWN_S)
         self.sim.close()
         super().destroy_node()
 
