@@ -26,8 +26,9 @@ def contract_qos(topic: Topic, *, depth: int | None = None) -> QoSProfile:
 
 def wait_for_acks(publishers: Iterable[Publisher], timeout_s: float) -> list[str]:
     """Wait until every reader has acknowledged every sample of `publishers`, at most `timeout_s` [s] in all (one
-    deadline, not one per writer: Fast DDS readers acknowledge on the writer's periodic heartbeat, every 3 s, so
-    a writer often waits out its share); the topics not fully acknowledged by then. The data itself left in
+    deadline, not one per writer: Fast DDS readers acknowledge on the writer's periodic heartbeat, every 0.1 s with
+    the graph's profile (:mod:`mm_description.runtime.dds`), 3 s without); the topics not fully acknowledged by
+    then. The data itself left in
     ``publish``: this only leaves time for retransmissions."""
     deadline = time.monotonic() + timeout_s
     pending = []
