@@ -21,7 +21,7 @@ flock 9
 if [ "$(cat "$venv/.mm-installed" 2>/dev/null)" != "$want" ]; then
   echo "mm.sh: installing pinned dependencies and the workspace into $venv" >&2
   "$venv/bin/pip" install --quiet --disable-pip-version-check -c "$root/constraints.txt" \
-    "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces pytest websockets mcap-ros2-support py-spy colcon-core colcon-ros colcon-test-result ruff \
+    "ros-jazzy-rclpy[fastrtps]" ros-jazzy-common-interfaces numba pytest websockets mcap-ros2-support py-spy colcon-core colcon-ros colcon-test-result ruff \
     -e "$root/src/mm_description[pip]" -e "$root/src/mm_control[pip]" \
     -e "$root/src/mm_sim[pip]" -e "$root/src/mm_bringup[pip]" -e "$root/examples/mm_example_controller"
   echo "$want" > "$venv/.mm-installed"

@@ -25,7 +25,7 @@ setup(
     # A ROS 2 install provides these through package.xml (rosdep); pip users get them here.
     install_requires=["setuptools"],
     # `colcon test` runs pytest only for packages that declare it as a test dependency.
-    extras_require={"test": ["pytest"], "pip": ["numpy", "pin", "PyYAML", "sympy"]},
+    extras_require={"test": ["pytest"], "pip": ["numba", "numpy", "pin", "PyYAML", "sympy"]},
     zip_safe=False,
     entry_points={"console_scripts": []},
 )

@@ -184,3 +184,18 @@ def test_the_engines_rows_agree_over_a_short_run_and_the_gap_is_reported_per_sec
     gap = engine_gap(cfg, period_s=10 * DT)
     assert [t for t, _ in gap] == pytest.approx([10 * DT, 20 * DT, 30 * DT])
     assert all(0.0 <= g < 1e-9 for _, g in gap), gap
+
+
+@pytest.mark.parametrize("samples", [SAMPLES, COMPUTED_TORQUE], ids=["decentralized", "computed_torque"])
+def test_a_samples_batched_metrics_do_not_depend_on_the_batch_it_ran_in(samples: list[SampleConfig]) -> None:
+    """The study's table is the same bit for bit with any batch size (and so with any number of workers, which
+    only changes how the samples are split into batches): together, alone, or two by two."""
+    together = [_numbers(m) for m in run_samples(samples)]
+    alone = [_numbers(run_samples([cfg])[0]) for cfg in samples]
+    pairs = [_numbers(m) for k in range(0, len(samples), 2) for m in run_samples(samples[k:k + 2])]
+    for i, cfg in enumerate(samples):
+        for split in (alone, pairs):
+            assert split[i].keys() == together[i].keys()
+            differ = {k: (v, split[i][k]) for k, v in together[i].items()
+                      if not (v == split[i][k] or (math.isnan(v) and math.isnan(split[i][k])))}
+            assert differ == {}, (i, cfg, differ)

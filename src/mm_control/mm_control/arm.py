@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from mm_description.batch_kernels import mat_vec as batch_mat_vec
 from mm_description.dynamics import V_DIM, Model, ModelTerms
 from numpy.typing import NDArray
 
@@ -28,11 +29,13 @@ Array = NDArray[np.float64]
 def mat_vec(A: Array, x: Array) -> Array:
     """A x for one sample (A (m, n), x (n,)) or a batch (A (m, n) or (N, m, n), x (N, n)) -> (m,) or (N, m).
 
-    One sample takes ``ndarray.dot``, half the call overhead of ``@`` on operands this small (the nodes' hot path).
+    One sample takes ``ndarray.dot``, half the call overhead of ``@`` on operands this small (the nodes' hot path);
+    a batch sums in a fixed order per sample (:func:`mm_description.batch_kernels.mat_vec`), so that a sample's
+    torques do not depend on the size of its batch.
     """
     if x.ndim == 1 and A.ndim == 2:
         return A.dot(x)
-    return np.matmul(A, x[..., None])[..., 0]
+    return batch_mat_vec(A, x)
 
 
 @dataclass

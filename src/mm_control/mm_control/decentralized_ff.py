@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 from mm_description import kinematics as kin
+from mm_description.batch_kernels import mat_vec
 from mm_description.dynamics import Model
 from numpy.typing import NDArray
 
@@ -91,7 +92,7 @@ class FFBatch(DecentralizedBatch):
 
     def step(self, x: TickInputs, terms: Any) -> tuple[Array, Array, Array, Array]:
         tau_v, tau_r, V_des, V_des_dot = super().step(x, terms)
-        wheels = np.matmul(self.E, V_des[..., None])[..., 0]
+        wheels = mat_vec(self.E, V_des)
         tau_v = tau_v + self.wheel_c * np.tanh(wheels / self.omega_s_v)
         tau_r = tau_r + self.servo_c * np.tanh(x.arm_ref.q_r_des_dot / self.omega_s_r)
         return tau_v, tau_r, V_des, V_des_dot

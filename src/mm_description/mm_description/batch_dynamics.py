@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from mm_description.batch_kernels import mat_vec
 from mm_description.dynamics import M_R, N_NU, V_DIM, Model
 from mm_description.params import PAPER
 from mm_description.topics import ARM_JOINTS, WHEEL_JOINTS
@@ -243,7 +244,7 @@ class BatchModel:
         the wheel rows of Q, transposed) and tau_r."""
         tau = np.asarray(tau, dtype=float)
         out = np.empty_like(tau)
-        out[:, :V_DIM] = np.matmul(self._E_T, tau[:, :V_DIM, None])[..., 0]
+        out[:, :V_DIM] = mat_vec(self._E_T, tau[:, :V_DIM])
         out[:, V_DIM:] = tau[:, V_DIM:]
         return out
 

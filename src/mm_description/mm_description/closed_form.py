@@ -3,13 +3,16 @@ mm_description.closed_form_gen from the URDF's kinematic tree; do not edit by ha
 
 Each entry is a polynomial in the cosines and sines of q1, q2, q3 and in nu = [v, w, q_r_dot], expanded:
 sum_p W[p] T_p(q_r) U_p(nu), the coefficients W functions of the parameters alone (constants(), once per
-batch), so that a state costs a few array operations. Batch axis last. Inputs: `P` (len(PARAMETERS), N)
+batch), so that a state costs a few array operations (each sum in a fixed order:
+mm_description.batch_kernels.contract). Batch axis last. Inputs: `P` (len(PARAMETERS), N)
 the parameters of each sample (:func:`mm_description.batch_dynamics.parameters`), `K` = constants(P),
 `c`, `s` (3, N) the cosines and sines of q1, q2, q3, `nu` (5, N).
 """
 
 # ruff: noqa
 import numpy
+
+from mm_description.batch_kernels import contract
 
 PARAMETERS = ('b0.m', 'b0.c0', 'b0.c1', 'b0.c2', 'b0.I00', 'b0.I01', 'b0.I02', 'b0.I11', 'b0.I12', 'b0.I22', 'b0.p0', 'b0.p1', 'b0.p2', 'b1.m', 'b1.c0', 'b1.c1', 'b1.c2', 'b1.I00', 'b1.I01', 'b1.I02', 'b1.I11', 'b1.I12', 'b1.I22', 'b1.p0', 'b1.p1', 'b1.p2', 'b2.m', 'b2.c0', 'b2.c1', 'b2.c2', 'b2.I00', 'b2.I01', 'b2.I02', 'b2.I11', 'b2.I12', 'b2.I22', 'b2.p0', 'b2.p1', 'b2.p2', 'b3.m', 'b3.c0', 'b3.c1', 'b3.c2', 'b3.I00', 'b3.I01', 'b3.I02', 'b3.I11', 'b3.I12', 'b3.I22', 'b3.p0', 'b3.p1', 'b3.p2', 'b4.m', 'b4.c0', 'b4.c1', 'b4.c2', 'b4.I00', 'b4.I01', 'b4.I02', 'b4.I11', 'b4.I12', 'b4.I22', 'b4.p0', 'b4.p1', 'b4.p2', 'b5.m', 'b5.c0', 'b5.c1', 'b5.c2', 'b5.I00', 'b5.I01', 'b5.I02', 'b5.I11', 'b5.I12', 'b5.I22', 'b5.p0', 'b5.p1', 'b5.p2', 'armature0', 'armature1', 'armature2', 'armature3', 'armature4', 'armature5', 'armature6', 'armature7', 'd', 'r', 'L',)
 FREE = frozenset(('L', 'armature3', 'armature4', 'armature5', 'armature6', 'armature7', 'b0.I00', 'b0.I11', 'b0.I22', 'b0.c2', 'b0.m', 'b1.I00', 'b1.I11', 'b1.I22', 'b1.c2', 'b1.m', 'b1.p2', 'b2.I00', 'b2.I11', 'b2.I22', 'b2.c0', 'b2.m', 'b2.p2', 'b3.I00', 'b3.I11', 'b3.I22', 'b3.c0', 'b3.m', 'b3.p0', 'b4.I00', 'b4.I11', 'b4.I22', 'b4.m', 'b4.p0', 'b4.p1', 'b4.p2', 'b5.I00', 'b5.I11', 'b5.I22', 'b5.m', 'b5.p0', 'b5.p1', 'b5.p2', 'd', 'r',))
@@ -585,9 +588,9 @@ def reduced_terms(P, K, c, s, nu):
     """([M_bar, C_bar] (5, 10, N), G_bar (5, N)) [kg, kg m, kg m^2; N s, N m s; N, N m]."""
     T, U = _trig(_powers(c, s), TRIG), _nu(nu)
     W_M, W_C, W_G = K['M'], K['C'], K['G']
-    M = numpy.einsum('kpn,pn->kn', W_M, T[M_T] * U[M_U])
-    C = numpy.einsum('kpn,pn->kn', W_C, T[C_T] * U[C_U])
-    G = numpy.einsum('kpn,pn->kn', W_G, T[G_T] * U[G_U])
+    M = contract(W_M, T[M_T] * U[M_U])
+    C = contract(W_C, T[C_T] * U[C_U])
+    G = contract(W_G, T[G_T] * U[G_U])
     return numpy.concatenate((M[M_INDEX].reshape(5, 5, -1), C.reshape(5, 5, -1)), axis=1), G
 
 
@@ -595,6 +598,6 @@ def mass_and_bias(P, K, c, s, nu):
     """(M_bar (5, 5, N), h_bar = C_bar nu + G_bar (5, N)): what the forward dynamics needs."""
     T, U = _trig(_powers(c, s), TRIG), _nu(nu)
     W_M, W_h = K['M'], K['h']
-    M = numpy.einsum('kpn,pn->kn', W_M, T[M_T] * U[M_U])
-    h = numpy.einsum('kpn,pn->kn', W_h, T[H_T] * U[H_U])
+    M = contract(W_M, T[M_T] * U[M_U])
+    h = contract(W_h, T[H_T] * U[H_U])
     return M[M_INDEX].reshape(5, 5, -1), h

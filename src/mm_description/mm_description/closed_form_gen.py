@@ -192,7 +192,7 @@ def _group(name: str, terms: list, trig: list, printer) -> tuple[list[str], list
     for k, ts in enumerate(terms):
         for t, u, coeff in ts:
             fill.append(f"    W_{name}[{k}, {index[(t, u)]}] = {printer.doprint(coeff)}")
-    state = [f"    {name} = numpy.einsum('kpn,pn->kn', W_{name}, T[{name.upper()}_T] * U[{name.upper()}_U])"]
+    state = [f"    {name} = contract(W_{name}, T[{name.upper()}_T] * U[{name.upper()}_U])"]
     return tables, fill, state
 
 
@@ -240,13 +240,16 @@ def generate() -> str:
         "",
         "Each entry is a polynomial in the cosines and sines of q1, q2, q3 and in nu = [v, w, q_r_dot], expanded:",
         "sum_p W[p] T_p(q_r) U_p(nu), the coefficients W functions of the parameters alone (constants(), once per",
-        "batch), so that a state costs a few array operations. Batch axis last. Inputs: `P` (len(PARAMETERS), N)",
+        "batch), so that a state costs a few array operations (each sum in a fixed order:",
+        "mm_description.batch_kernels.contract). Batch axis last. Inputs: `P` (len(PARAMETERS), N)",
         "the parameters of each sample (:func:`mm_description.batch_dynamics.parameters`), `K` = constants(P),",
         "`c`, `s` (3, N) the cosines and sines of q1, q2, q3, `nu` (5, N).",
         '"""',
         "",
         "# ruff: noqa",
         "import numpy",
+        "",
+        "from mm_description.batch_kernels import contract",
         "",
         f"PARAMETERS = ({names},)",
         f"FREE = frozenset(({free},))",

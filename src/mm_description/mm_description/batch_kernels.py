@@ -1,0 +1,81 @@
+"""The batched engine's small reductions, each summed in one fixed order per sample (pure: no ROS).
+
+numpy's ``einsum`` and stacked ``matmul`` pick their loop (and so the order of a sum's terms) from the
+operands' shapes and strides: a sample's result then changes in its last bits with the size of its batch, and
+a study's table with the number of workers. Here every sum runs over its terms in index order for each sample
+alone, so a sample gives the same bits in a batch of 1 or of 1,000 (src/mm_bringup/test/test_study_batch.py).
+
+:func:`contract`, the closed form's inner product (mm_description.closed_form), is compiled with numba when it
+is importable (``MM_NUMBA=0`` turns it off); the numpy fallback adds the same products in the same order, so
+both give the same numbers (src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five
+terms per entry: numpy, whose per-call cost at that size is below a compiled call's.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def _contract_numpy(W: Array, X: Array) -> Array:
+    out = W[:, 0, :] * X[0]
+    for p in range(1, W.shape[1]):
+        out = out + W[:, p, :] * X[p]
+    return out
+
+
+def _contract_loops(W: Array, X: Array, out: Array) -> None:
+    """The compiled kernel's body: out[k, n] = sum_p W[k, p, n] X[p, n], p in order, the first term alone; the
+    inner loop runs along the batch axis (contiguous, vectorized), each sample's sum still term by term."""
+    K, P, N = W.shape
+    for k in range(K):
+        for n in range(N):
+            out[k, n] = W[k, 0, n] * X[0, n]
+        for p in range(1, P):
+            for n in range(N):
+                out[k, n] = out[k, n] + W[k, p, n] * X[p, n]
+
+
+def _compiled():  # noqa: ANN202 - the numba dispatcher, or None
+    if os.environ.get("MM_NUMBA", "1") == "0":
+        return None
+    try:
+        import numba  # noqa: PLC0415
+    except ImportError:
+        return None
+    # No fastmath: no reassociation and no fused multiply-add, so the compiled sum is the numpy one, bit for bit.
+    return numba.njit(cache=True, nogil=True)(_contract_loops)
+
+
+_KERNEL = _compiled()
+#: Whether :func:`contract` runs compiled (numba importable and not turned off).
+COMPILED = _KERNEL is not None
+
+
+def contract(W: Array, X: Array) -> Array:
+    """(K, N): out[k, n] = sum over p of W[k, p, n] X[p, n] for W (K, P, N) and X (P, N), batch axis last, summed
+    over p in index order for each sample alone (``einsum('kpn,pn->kn')`` with a fixed order)."""
+    W = np.asarray(W, dtype=float)
+    X = np.asarray(X, dtype=float)
+    if W.ndim != 3 or X.shape != W.shape[1:]:
+        raise ValueError(f"contract: W (K, P, N) and X (P, N); got {W.shape} and {X.shape}")
+    if W.shape[1] == 0:
+        return np.zeros((W.shape[0], W.shape[2]))
+    if _KERNEL is None:
+        return _contract_numpy(W, X)
+    out = np.empty((W.shape[0], W.shape[2]))
+    _KERNEL(W, X, out)
+    return out
+
+
+def mat_vec(A: Array, x: Array) -> Array:
+    """A x over a batch: A (N, m, n) or one (m, n) for every sample, x (N, n) -> (N, m), each entry's n terms
+    added in index order for each sample alone (stacked ``matmul`` with a fixed order)."""
+    out = A[..., 0] * x[:, 0, None]
+    for j in range(1, x.shape[1]):
+        out = out + A[..., j] * x[:, j, None]
+    return out

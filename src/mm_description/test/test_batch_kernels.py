@@ -1,0 +1,50 @@
+"""The batched engine's fixed-order sums: the compiled kernel and the numpy fallback give the same bits, and a
+sample's result does not depend on the batch around it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mm_description import batch_kernels as bk
+
+
+def _random(rng: np.random.Generator, *shape: int) -> np.ndarray:
+    """Values over many magnitudes and both signs, zeros included: where a different order would show."""
+    x = rng.standard_normal(shape) * 10.0 ** rng.integers(-8, 8, size=shape)
+    x[rng.random(shape) < 0.1] = 0.0
+    return x
+
+
+@pytest.mark.skipif(not bk.COMPILED, reason="numba is not importable (or MM_NUMBA=0)")
+@pytest.mark.parametrize("K,P,N", [(15, 20, 1), (25, 73, 7), (5, 116, 256), (3, 1, 4)])
+def test_the_compiled_contraction_is_the_numpy_one_bit_for_bit(K: int, P: int, N: int) -> None:
+    rng = np.random.default_rng(K * P + N)
+    W, X = _random(rng, K, P, N), _random(rng, P, N)
+    compiled, fallback = bk.contract(W, X), bk._contract_numpy(W, X)
+    assert compiled.tobytes() == fallback.tobytes()
+    scale = (abs(W) * abs(X)).sum(axis=1)  # the rounding of any order of the sum is relative to this
+    assert (abs(compiled - np.einsum("kpn,pn->kn", W, X)) <= 1e-13 * scale).all()
+
+
+@pytest.mark.parametrize("op", ["contract", "mat_vec"])
+def test_a_samples_sum_is_the_same_alone_and_in_any_batch(op: str) -> None:
+    rng = np.random.default_rng(7)
+    if op == "contract":
+        W, X = _random(rng, 25, 116, 9), _random(rng, 116, 9)
+        together = bk.contract(W, X)
+        alone = np.concatenate([bk.contract(W[:, :, [n]], X[:, [n]]) for n in range(9)], axis=1)
+        strided = bk.contract(W[:, :, ::2], X[:, ::2])  # a view, not a copy: the order stays
+        assert strided.tobytes() == together[:, ::2].copy().tobytes()
+    else:
+        A, x = _random(rng, 9, 5, 5), _random(rng, 9, 5)
+        together = bk.mat_vec(A, x)
+        alone = np.concatenate([bk.mat_vec(A[[n]], x[[n]]) for n in range(9)])
+        shared = bk.mat_vec(A[0], x)  # one matrix for every sample
+        assert shared[0].tobytes() == together[0].tobytes()
+    assert together.tobytes() == alone.tobytes()
+
+
+def test_a_contraction_of_the_wrong_shapes_names_them() -> None:
+    with pytest.raises(ValueError, match=r"W \(K, P, N\) and X \(P, N\); got \(2, 3, 4\) and \(3, 5\)"):
+        bk.contract(np.zeros((2, 3, 4)), np.zeros((3, 5)))
