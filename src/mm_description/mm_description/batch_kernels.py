@@ -5,8 +5,8 @@ operands' shapes and strides: a sample's result then changes in its last bits wi
 a study's table with the number of workers. Here every sum runs over its terms in index order for each sample
 alone, so a sample gives the same bits in a batch of 1 or of 1,000 (src/mm_bringup/test/test_study_batch.py).
 
-:func:`contract`, the closed form's inner product (mm_description.closed_form), is compiled with numba when it
-is importable (``MM_NUMBA=0`` turns it off); the numpy fallback adds the same products in the same order, so
+:func:`contract`, the closed form's inner product (mm_description.closed_form), is compiled with numba on first use
+when it is importable (``MM_NUMBA=0`` turns it off); the numpy fallback adds the same products in the same order, so
 both give the same numbers (src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five
 terms per entry: numpy, whose per-call cost at that size is below a compiled call's.
 """
@@ -14,6 +14,8 @@ terms per entry: numpy, whose per-call cost at that size is below a compiled cal
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +42,10 @@ def _contract_loops(W: Array, X: Array, out: Array) -> None:
                 out[k, n] = out[k, n] + W[k, p, n] * X[p, n]
 
 
-def _compiled():  # noqa: ANN202 - the numba dispatcher, or None
+@lru_cache(maxsize=1)
+def compiled_contract() -> Callable[[Array, Array, Array], None] | None:
+    """The compiled kernel (numba's, built on first use: the node processes, which never contract, do not load
+    numba), or None when numba is not importable or ``MM_NUMBA=0``."""
     if os.environ.get("MM_NUMBA", "1") == "0":
         return None
     try:
@@ -49,11 +54,6 @@ def _compiled():  # noqa: ANN202 - the numba dispatcher, or None
         return None
     # No fastmath: no reassociation and no fused multiply-add, so the compiled sum is the numpy one, bit for bit.
     return numba.njit(cache=True, nogil=True)(_contract_loops)
-
-
-_KERNEL = _compiled()
-#: Whether :func:`contract` runs compiled (numba importable and not turned off).
-COMPILED = _KERNEL is not None
 
 
 def contract(W: Array, X: Array) -> Array:
@@ -65,10 +65,11 @@ def contract(W: Array, X: Array) -> Array:
         raise ValueError(f"contract: W (K, P, N) and X (P, N); got {W.shape} and {X.shape}")
     if W.shape[1] == 0:
         return np.zeros((W.shape[0], W.shape[2]))
-    if _KERNEL is None:
+    kernel = compiled_contract()
+    if kernel is None:
         return _contract_numpy(W, X)
     out = np.empty((W.shape[0], W.shape[2]))
-    _KERNEL(W, X, out)
+    kernel(W, X, out)
     return out
 
 

@@ -16,7 +16,7 @@ def _random(rng: np.random.Generator, *shape: int) -> np.ndarray:
     return x
 
 
-@pytest.mark.skipif(not bk.COMPILED, reason="numba is not importable (or MM_NUMBA=0)")
+@pytest.mark.skipif(bk.compiled_contract() is None, reason="numba is not importable (or MM_NUMBA=0)")
 @pytest.mark.parametrize("K,P,N", [(15, 20, 1), (25, 73, 7), (5, 116, 256), (3, 1, 4)])
 def test_the_compiled_contraction_is_the_numpy_one_bit_for_bit(K: int, P: int, N: int) -> None:
     rng = np.random.default_rng(K * P + N)
