@@ -82,3 +82,44 @@ def test_a_study_of_three_laws_ranks_each_against_the_papers_laws_and_pairs_each
     assert "## Paired comparison: decentralized and computed_torque" in lines
     assert "## Paired comparison: decentralized and mine" in lines
     assert not any(line.startswith("## Paired comparison: computed_torque") for line in lines)
+
+
+def test_two_studies_of_the_same_samples_are_compared_pair_by_pair(tmp_path, capsys) -> None:  # noqa: ANN001
+    import copy
+
+    from mm_bringup.study.cli import main
+    from mm_bringup.study.report import AGREE_SHARE, compare_studies, write_table
+
+    first = _rows(5000)
+    other = copy.deepcopy(first)
+    metric = METRICS[0]
+    moved = next(r for r in other if r["controller"] == "decentralized" and r["sample"] == 3)
+    moved[metric] = float(moved[metric]) * 1.10  # one pair 10 % apart
+    next(r for r in other if r["controller"] == "computed_torque" and r["sample"] == 5)["diverged"] = True
+    c = compare_studies(first, other)
+    d, ct = c["decentralized"], c["computed_torque"]
+    assert (d["pairs"], d["held"], ct["pairs"], ct["held"]) == (8, 8, 8, 7)  # a pair with a divergence is left out
+    assert d["metrics"][metric]["agree"] == 7 and math.isclose(d["metrics"][metric]["rel_max"], 0.10)
+    assert 0.10 > AGREE_SHARE
+    assert all(v["rel_max"] == 0.0 and v["agree"] == v["pairs"] == 7 for v in ct["metrics"].values())
+    for name, rows in (("a", first), ("b", other)):
+        (tmp_path / name).mkdir()
+        write_table(rows, tmp_path / name)
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    text = capsys.readouterr().out
+    assert "1 = a, 2 = b" in text and "7 of 8" in text
+    assert max(map(len, text.splitlines())) <= 100
+
+
+def test_studies_of_other_samples_are_refused_naming_the_first_difference() -> None:
+    import pytest
+
+    from mm_description.errors import ConfigError
+    from mm_bringup.study.report import compare_studies
+
+    first, other = _rows(5000), _rows(5000)
+    other[6]["model.mass_scale"] = 1.5
+    with pytest.raises(ConfigError, match=r"sample 3: model.mass_scale = 0.975\d* in the first, 1.5 in the other"):
+        compare_studies(first, other)
+    with pytest.raises(ConfigError, match=r"in one of them only"):
+        compare_studies(first, other[:-2])

@@ -18,6 +18,7 @@ USAGE = """mm study FILE [--out DIR] [--workers N] [--address ADDR [--resource N
        mm study rerun DIR SAMPLE [--controller C] [--out RUN]
        mm study engines DIR SAMPLE [--controller C]
        mm study report DIR
+       mm study compare DIR OTHER_DIR
        mm study fit DIR [--trials N] [--batch B] [--seed S] [--workers N] [--address ADDR [--resource NAME=AMOUNT]]"""
 
 
@@ -54,6 +55,9 @@ def _parser(command: str) -> argparse.ArgumentParser:
         p.add_argument("--batch", type=int, default=None, help="trials per batch (default: the workers)")
         p.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler (default: 0)")
         _ray_options(p)
+    elif command == "compare":
+        p.add_argument("dir", type=Path, help="a finished study folder")
+        p.add_argument("other", type=Path, help="a finished study folder of the same samples (e.g. on another plant)")
     else:
         p.add_argument("dir", type=Path, help="a study folder")
     return p
@@ -61,7 +65,7 @@ def _parser(command: str) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str]) -> int:
     argv = list(argv)
-    command = argv[0] if argv and argv[0] in ("resume", "rerun", "engines", "report", "fit") else "run"
+    command = argv[0] if argv and argv[0] in ("resume", "rerun", "engines", "report", "compare", "fit") else "run"
     if command != "run":
         argv = argv[1:]
     if argv[:1] in (["-h"], ["--help"]) and command == "run":
@@ -71,7 +75,7 @@ def main(argv: Sequence[str]) -> int:
     args = _parser(command).parse_args(argv)
     try:
         return {"run": _run, "resume": _resume, "rerun": _rerun, "engines": _engines, "report": _report,
-                "fit": _fit}[command](args)
+                "compare": _compare, "fit": _fit}[command](args)
     except ConfigError as exc:
         print(f"mm study: configuration error: {exc}", file=sys.stderr)
         return 2
@@ -162,6 +166,18 @@ def _report(args: argparse.Namespace) -> int:
     rows = report.read_table(args.dir)
     report.write_report(rows, args.dir, spec_document=spec)
     print(f"wrote {args.dir / 'summary.md'} and {args.dir / 'figures'}/")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    """Two studies of the same samples, paired: how far the second's metrics are from the first's."""
+    from mm_bringup.study import report  # noqa: PLC0415
+
+    for field, folder in (("DIR", args.dir), ("OTHER_DIR", args.other)):
+        if not (folder / "results.parquet").exists():
+            raise ConfigError(field, str(folder), "a finished study folder holding results.parquet")
+    comparison = report.compare_studies(report.read_table(args.dir), report.read_table(args.other))
+    print("\n".join(report.compare_lines(comparison, (args.dir.name, args.other.name))))
     return 0
 
 

@@ -298,3 +298,70 @@ def write_report(rows: Sequence[Mapping[str, Any]], out: Path, *, spec_document:
     lines = summary_lines(rows, spec_document) if rows else ["# No finished samples"]
     lines += [f"![{f.stem}](figures/{f.name})" for f in figures]
     (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+#: A paired difference within this share of the first study's value counts as agreeing (`mm study compare`).
+AGREE_SHARE = 0.05
+
+
+def _key(row: Mapping[str, Any]) -> tuple[int, str]:
+    return int(row["sample"]), str(row["controller"])
+
+
+def compare_studies(first: Sequence[Mapping[str, Any]], other: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Two studies of the same samples (the same draws of the same varied values; e.g. one file run on two
+    plants), paired sample by sample: per controller and metric of :data:`METRICS`, the medians of both, the
+    median and largest |other - first| / |first|, and how many pairs agree within :data:`AGREE_SHARE`, over the
+    pairs where neither run diverged. ConfigError naming the first sample whose varied values differ, or when the
+    two hold different samples."""
+    from mm_description.errors import ConfigError  # noqa: PLC0415
+
+    a, b = {_key(r): r for r in first}, {_key(r): r for r in other}
+    if a.keys() != b.keys():
+        only = sorted(a.keys() ^ b.keys())[:3]
+        raise ConfigError("studies", f"(sample, controller) {only} in one of them only",
+                          "two studies of the same samples and controllers")
+    keys = [k for k in varied_keys(first) if k in varied_keys(other)]
+    for key in sorted(a):
+        for k in keys:
+            x, y = a[key].get(k), b[key].get(k)
+            if x != y and not (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)):
+                raise ConfigError("studies", f"sample {key[0]}: {k} = {x!r} in the first, {y!r} in the other",
+                                  "two studies of the same samples (the same file, seed, sampler and samples)")
+    out: dict[str, Any] = {}
+    for controller in sorted({c for _, c in a}, key=[c for _, c in sorted(a)].index):
+        pairs = [(a[k], b[k]) for k in sorted(a) if k[1] == controller]
+        held = [(x, y) for x, y in pairs if not x.get("diverged") and not y.get("diverged")]
+        metrics: dict[str, dict[str, float]] = {}
+        for m in METRICS:
+            xs = np.array([float(x[m]) for x, _ in held], dtype=float)
+            ys = np.array([float(y[m]) for _, y in held], dtype=float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                rel = np.abs(ys - xs) / np.abs(xs)
+            ok = np.isfinite(rel)
+            metrics[m] = {"first": float(np.median(xs)) if xs.size else math.nan,
+                          "other": float(np.median(ys)) if ys.size else math.nan,
+                          "rel_median": float(np.median(rel[ok])) if ok.any() else math.nan,
+                          "rel_max": float(rel[ok].max()) if ok.any() else math.nan,
+                          "agree": int((rel[ok] <= AGREE_SHARE).sum()), "pairs": int(ok.sum())}
+        out[controller] = {"pairs": len(pairs), "held": len(held), "metrics": metrics}
+    return out
+
+
+def _pct(v: float) -> str:
+    return "—" if not math.isfinite(v) else f"{v:.1%}"
+
+
+def compare_lines(comparison: Mapping[str, Any], names: tuple[str, str]) -> list[str]:
+    """`mm study compare`'s text: per controller, one line per metric (at most 100 characters wide)."""
+    lines = [f"1 = {names[0]}, 2 = {names[1]}; per metric: the median of each over the samples held in both, "
+             f"the paired |2 - 1| / |1|", ""]
+    for controller, c in comparison.items():
+        lines += [f"{controller}: {c['held']} of {c['pairs']} paired samples held in both",
+                  f"  {'metric':<22s}{'median 1':>11s}{'median 2':>11s}{'rel. median':>13s}{'rel. max':>10s}"
+                  f"{'within ' + format(AGREE_SHARE, '.0%'):>15s}"]
+        for m, v in c["metrics"].items():
+            lines.append(f"  {m:<22s}{_fmt(v['first']):>11s}{_fmt(v['other']):>11s}{_pct(v['rel_median']):>13s}"
+                         f"{_pct(v['rel_max']):>10s}{v['agree']:>8d} of {v['pairs']:<4d}")
+        lines.append("")
+    return lines[:-1]
