@@ -329,7 +329,7 @@ def compare_studies(first: Sequence[Mapping[str, Any]], other: Sequence[Mapping[
                 raise ConfigError("studies", f"sample {key[0]}: {k} = {x!r} in the first, {y!r} in the other",
                                   "two studies of the same samples (the same file, seed, sampler and samples)")
     out: dict[str, Any] = {}
-    for controller in sorted({c for _, c in a}, key=[c for _, c in sorted(a)].index):
+    for controller in dict.fromkeys(str(r["controller"]) for r in first):  # the first study's order
         pairs = [(a[k], b[k]) for k in sorted(a) if k[1] == controller]
         held = [(x, y) for x, y in pairs if not x.get("diverged") and not y.get("diverged")]
         metrics: dict[str, dict[str, float]] = {}
@@ -362,6 +362,6 @@ def compare_lines(comparison: Mapping[str, Any], names: tuple[str, str]) -> list
                   f"{'within ' + format(AGREE_SHARE, '.0%'):>15s}"]
         for m, v in c["metrics"].items():
             lines.append(f"  {m:<22s}{_fmt(v['first']):>11s}{_fmt(v['other']):>11s}{_pct(v['rel_median']):>13s}"
-                         f"{_pct(v['rel_max']):>10s}{v['agree']:>8d} of {v['pairs']:<4d}")
+                         f"{_pct(v['rel_max']):>10s}{v['agree']:>8d} of {v['pairs']}")
         lines.append("")
     return lines[:-1]
