@@ -2,7 +2,7 @@
 for N robots at once, each with its own robot and sensor settings; arrays with the sample on axis 0.
 
 The same equations elementwise as :class:`mm_sim.hardware.Microcontrollers` (the scalar form the bridge's hot
-path uses; a test proves the two equal).
+path uses; src/mm_sim/test/test_batched_hardware.py holds the two equal).
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@
 
 With the ``ideal`` settings (0 counts, exact velocity, truth odometry) the measurement is the truth.
 Pure Python on floats (the measurement carries numpy arrays).
+
+Its batched twin, for studies: :class:`mm_sim.batched_hardware.BatchMicrocontrollers`
+(src/mm_sim/test/test_batched_hardware.py holds them equal).
 """
 
 from __future__ import annotations

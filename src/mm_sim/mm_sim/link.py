@@ -7,6 +7,8 @@ has received (by send tick; a late packet older than the one held is discarded).
 same numbers from the seeded generator whatever the outcome (a uniform for the loss, and an integer for
 the jitter when there is one: ``integers(0, 1)`` draws nothing), so a run is reproducible from its seed.
 Pure numpy.
+Its batched twin, for studies: :mod:`mm_sim.batched_link` (src/mm_sim/test/test_batched_link.py holds them
+equal).
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
 No contacts: the rolling constraint of eq. 2-3 holds exactly, and the dynamics are those the
 controllers' model assumes, plus the actuator model of :mod:`mm_sim.actuators` (zero-order hold at
 the physics step). For verification runs. The choice of integrator and step, and its error against a
-fine step, are in docs/performance.md (the exact-model plant).
+fine step, are in docs/performance.md (the exact-model plant). Its batched twin, for studies:
+:class:`mm_sim.batched_plant.BatchModelPlant` (src/mm_sim/test/test_batched_plant.py holds them equal).
 """
 
 from __future__ import annotations

@@ -21,7 +21,9 @@ them, and :meth:`InProcessLoop.run_data` returns them as the analysis's
 ``mm analyze`` computes them from a bag.
 
 No ROS is imported. Used by ``mm bench`` (the in-process row, the DDS cost by difference) and by the
-studies (:mod:`mm_bringup.study`).
+studies (:mod:`mm_bringup.study`). Its batched twin, for studies on the exact-model plant:
+:class:`mm_bringup.study.batch.BatchLoop` (src/mm_bringup/test/test_study_batch.py holds their metrics equal to
+1e-9 relative).
 """
 
 from __future__ import annotations
