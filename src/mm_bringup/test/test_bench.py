@@ -66,6 +66,13 @@ def test_study_rows_time_the_same_samples_bare_and_on_ray() -> None:
     assert t.samples == 2 and t.bare_s > 0.0 and t.ray_s[1] > 0.0 and t.start_s[1] > 0.0
 
 
+def test_the_scale_row_runs_the_shipped_study_end_to_end() -> None:
+    from mm_bringup.bench.study import bench_study_scale
+
+    wall, runs = bench_study_scale(2, workers=1, duration_s=0.1)
+    assert runs == 4 and wall > 0.0  # 2 samples x the study's two controllers
+
+
 def test_machine_rows_come_first_and_last_in_an_only_run() -> None:
     from mm_bringup.bench import MACHINE_WORKLOADS, BenchOptions, bench
 

@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="samples of the study rows; 0 skips them (default: 8)")
     parser.add_argument("--study-duration", type=float, default=2.0,
                         help="sim seconds of each study sample (default: 2)")
+    parser.add_argument("--scale-samples", type=int, default=100,
+                        help="samples of the shipped paper_box study the study:paper_box_1000 row runs end to end "
+                             "and extrapolates from; 0 skips it (default: 100)")
     parser.add_argument("--only", choices=ONLY_CHOICES, default=None,
                         help="only these rows, between the machine rows (default: every row); plant: physics, "
                              "laws and in-process; floor: the graph's floor; composed: the composed graph after its "
@@ -77,7 +80,8 @@ def main_bench(args: argparse.Namespace) -> int:
 
         rows = bench(BenchOptions(quick=args.quick, rates=tuple(args.rates), graph_s=args.graph_duration,
                                   realtime_s=args.realtime_duration, study_samples=args.study_samples,
-                                  study_s=args.study_duration, only=args.only, bag=args.bag, out=args.out))
+                                  study_s=args.study_duration, scale_samples=args.scale_samples, only=args.only,
+                                  bag=args.bag, out=args.out))
         command = ("Measured by `mm bench" + (" --quick" if args.quick else "")
                    + (f" --only {args.only}" if args.only else "") + "`")
     print(format_rows(rows))

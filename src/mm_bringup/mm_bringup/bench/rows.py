@@ -28,9 +28,9 @@ class BenchOptions:
     """`quick`: a smoke test (short runs, few samples). `rates`: control rates [Hz]. `graph_s`: sim seconds
     of the lockstep graph at each rate (default 40 s at :data:`DEFAULT_RATE`, the paper's experiment; 10 s otherwise).
     `realtime_s`: sim seconds of each real-time run (0 skips them). `study_samples` samples of `study_s` sim
-    seconds for the study rows (0 skips them). `only`: a key of :data:`ONLY` (``analysis``: one graph run at
-    the first rate, `graph_s` long, default 10 s, then the analysis rows; `bag`: that bag instead). `out`:
-    where the runs are written."""
+    seconds for the study rows (0 skips them); `scale_samples`: samples of the scale row's study (0 skips it).
+    `only`: a key of :data:`ONLY` (``analysis``: one graph run at the first rate, `graph_s` long, default 10 s,
+    then the analysis rows; `bag`: that bag instead). `out`: where the runs are written."""
 
     quick: bool = False
     rates: tuple[float, ...] = RATES
@@ -38,6 +38,7 @@ class BenchOptions:
     realtime_s: float = 20.0
     study_samples: int = 8
     study_s: float = 2.0
+    scale_samples: int = 100
     only: str | None = None
     bag: Path | None = None
     out: Path | None = None
@@ -201,6 +202,14 @@ def study_rows(b: Bench) -> None:
     from mm_bringup.study.batch import batched_bench_rows  # the batched engine's own rows
     for r in batched_bench_rows(duration=0.1 if o.quick else 0.4):
         b.add(r["name"], None, r["value"], r["unit"], r["detail"])
+    from mm_bringup.bench.study import SCALE_STUDY, SCALE_TARGET_SAMPLES, bench_study_scale
+    n = min(o.scale_samples, 4) if o.quick else o.scale_samples
+    if n > 0:
+        wall, runs = bench_study_scale(n, duration_s=1.0 if o.quick else None)
+        b.add(f"study:{SCALE_STUDY}_{SCALE_TARGET_SAMPLES}", None, wall * SCALE_TARGET_SAMPLES / n, "s (extrapolated)",
+              f"`mm study` of the shipped {SCALE_STUDY} at {n} samples ({runs} runs"
+              f"{', 1 s each' if o.quick else ', 40 s each'}, batched engine, 2 workers): {wall:.1f} s end to end, "
+              f"times {SCALE_TARGET_SAMPLES / n:g} (linear in the samples)")
 
 
 def realtime_rows(b: Bench) -> None:

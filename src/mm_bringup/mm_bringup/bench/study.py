@@ -55,3 +55,35 @@ def bench_study(samples: int, duration_s: float, workers: tuple[int, ...] = (1, 
     return StudyTiming(samples=samples, duration_s=duration_s, bare_s=bare_s, ray_s=ray_s, start_s=start_s)
 
 
+
+
+#: The shipped study the scale row runs, and the sample count its figure is extrapolated to.
+SCALE_STUDY = "paper_box"
+SCALE_TARGET_SAMPLES = 1000
+
+
+def bench_study_scale(samples: int, *, workers: int = 2, duration_s: float | None = None) -> tuple[float, int]:
+    """(wall seconds, runs) of the shipped :data:`SCALE_STUDY` at `samples` samples (both its controllers, its
+    plant: the batched engine), end to end through `mm study`'s runner on a local Ray with `workers` workers,
+    into a temporary folder: drawing, validating and writing the samples, Ray's start, every run, the table and
+    the report. `duration_s` shortens each run (None: the trajectory's 40 s)."""
+    import dataclasses
+    import tempfile
+    from importlib import resources
+    from pathlib import Path
+
+    from mm_bringup.study.runner import prepare, run_study
+    from mm_bringup.study.spec import load_study
+
+    path = Path(str(resources.files("mm_bringup") / "config" / "studies" / f"{SCALE_STUDY}.yaml"))
+    spec = load_study(path)
+    spec = dataclasses.replace(spec, samples=samples, base=dataclasses.replace(spec.base, duration=duration_s))
+    with tempfile.TemporaryDirectory(prefix="mm-bench-scale-") as tmp:
+        out = Path(tmp) / SCALE_STUDY
+        start = time.perf_counter()
+        todo = prepare(spec, out)
+        code = run_study(out, todo, workers=workers, progress=False)
+        wall = time.perf_counter() - start
+    if code != 0:
+        raise RuntimeError(f"the {SCALE_STUDY} study at {samples} samples ended with status {code}")
+    return wall, samples * len(spec.controllers)

@@ -32,6 +32,7 @@ TARGETS: dict[tuple[str, float | None], tuple[str, float, str]] = {
     ("analysis", None): (">=", 100_000.0, "msg/s"),
     ("study:ray 1 worker", None): ("<=", 5.0, "% overhead"),
     ("study:ray 2 workers", None): (">=", 90.0, "% scaling"),
+    ("study:paper_box_1000", None): ("<=", 600.0, "s"),
 }
 
 
