@@ -21,6 +21,7 @@ SAMPLES = [
     SampleConfig(plant="model", duration=0.1, hardware="ideal", robot={"mass_scale": 0.9}),
     SampleConfig(plant="model", duration=0.1, hardware_overrides={"link": {"sensor_latency_s": 2 * DT,
                                                                            "command_latency_s": 3 * DT}}),
+    SampleConfig(plant="model", duration=0.1, initial_state={"arm_error[0]": 0.0, "platform_error[2]": 0.05}),
 ]
 
 

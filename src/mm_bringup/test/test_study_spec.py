@@ -50,6 +50,10 @@ def test_the_issue_file_parses_as_written() -> None:
     ({"vary": {"model.d": {"values": [0.0, 0.01]}}}, "vary.model.d.values", "3 values"),
     ({"base": {"plant": "mujoco"}}, "base.plant", "pybullet or model"),
     ({"base": {"duraton": 1.0}}, "base.duraton", "did you mean 'duration'"),
+    ({"vary": {"trajectory.initial_state.arm_error[3]": {"uniform": [-0.1, 0.1]}}},
+     "vary.trajectory.initial_state.arm_error[3]", "arm_error[i], i in 0..2"),
+    ({"vary": {"trajectory.duration": {"uniform": [10, 20]}}}, "vary.trajectory.duration",
+     "trajectory.initial_state.platform_error[i]"),
 ])
 def test_a_bad_study_file_names_file_field_value_and_what_is_allowed(changes: dict, field: str, allowed: str) -> None:
     with pytest.raises(ConfigError) as err:
@@ -173,3 +177,38 @@ def test_mm_study_report_on_a_folder_with_a_bad_study_file_exits_2_naming_it(
     err = capsys.readouterr().err
     assert str(study) in err and needle in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results.parquet", "study.yaml"]  # nothing written
+
+
+def test_a_study_varies_the_trajectorys_initial_arm_error_and_writes_the_samples_trajectory(tmp_path: Path) -> None:
+    from mm_bringup.study.engine import SampleConfig, run_sample
+
+    spec = parse_study(study(samples=2, vary={"trajectory.initial_state.arm_error[2]": {"uniform": [-0.3, 0.0]},
+                                              "trajectory.initial_state.platform_error[1]": {"uniform": [0.0, 0.02]}}),
+                       source="init.yaml")
+    samples = prepare(spec, tmp_path / "s")
+    cfg = samples[0]["configs"]["decentralized"]
+    assert set(cfg.initial_state) == {"arm_error[2]", "platform_error[1]"}
+    written = yaml.safe_load((tmp_path / "s" / "samples" / "0000" / "trajectory.yaml").read_text())
+    want = [-0.14, -0.14, cfg.initial_state["arm_error[2]"]]  # the paper's other two components stay
+    assert written["initial_state"]["arm_error"] == want
+    assert written["initial_state"]["platform_error"][1] == cfg.initial_state["platform_error[1]"]
+    command = (tmp_path / "s" / "samples" / "0000" / "decentralized" / "command.txt").read_text()
+    assert "--trajectory samples/0000/trajectory.yaml" in command
+    # the sample's run is the run of its written trajectory file, bit for bit
+    ours = run_sample(cfg, root=tmp_path / "s")
+    theirs = run_sample(SampleConfig(**{**cfg.as_dict(), "initial_state": {},
+                                        "trajectory": str(tmp_path / "s" / "samples" / "0000" / "trajectory.yaml")}))
+    assert ours["rmse_true"] == theirs["rmse_true"]
+
+
+def test_an_initial_error_on_a_csv_trajectory_is_refused_before_any_sample_runs(tmp_path: Path) -> None:
+    csv = tmp_path / "path.csv"
+    t = np.arange(0.0, 2.01, 0.01)
+    rows = ["t,x,y,ee_x,ee_y,ee_z"] + [f"{v},{0.1 * v},0.0,{0.1 * v + 0.15},0.0,0.42" for v in t]
+    csv.write_text("\n".join(rows) + "\n")
+    spec = parse_study(study(base={**TINY["base"], "trajectory": str(csv)},
+                             vary={"trajectory.initial_state.arm_error[0]": {"uniform": [-0.1, 0.1]}}),
+                       source="csv.yaml")
+    with pytest.raises(ConfigError) as err:
+        prepare(spec, tmp_path / "s")
+    assert err.value.field == "sample 0: trajectory" and "a YAML trajectory" in err.value.allowed

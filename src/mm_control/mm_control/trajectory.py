@@ -23,8 +23,9 @@ and non-singular IK along the whole trajectory. Trajectories are read from files
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import NamedTuple
 
@@ -81,6 +82,17 @@ class InitialConditions:
     platform_velocity: tuple[float, float] = (0.0, 0.0)
     arm_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
     arm_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+#: The initial errors a study may set per component: ``<name>[i]`` (a study's ``trajectory.initial_state.<name>[i]``).
+INITIAL_ERRORS = ("platform_error", "arm_error")
+_INITIAL_KEY = re.compile(r"^(platform_error|arm_error)\[([0-2])\]$")
+
+
+def initial_error_key(key: str) -> tuple[str, int] | None:
+    """(name, index) of an initial-error key such as ``arm_error[2]``, or None when it is not one."""
+    m = _INITIAL_KEY.match(key)
+    return None if m is None else (m.group(1), int(m.group(2)))
 
 
 def arm_drift(q_r: Sequence[float], q_r_dot: Sequence[float], params: RobotParams) -> Vec3:
@@ -153,6 +165,18 @@ class Trajectory:
     ee: tuple[Signal | SampledSignal, Signal | SampledSignal, Signal | SampledSignal]
     initial: InitialConditions = field(default_factory=InitialConditions)
     description: str = ""
+
+    def with_initial_errors(self, errors: Mapping[str, float]) -> Trajectory:
+        """This trajectory with components of its initial errors replaced: `errors` maps ``platform_error[i]``
+        ([m, m, rad]) and ``arm_error[i]`` ([rad]) to values; ValueError naming a key that is neither."""
+        values = {name: list(getattr(self.initial, name)) for name in INITIAL_ERRORS}
+        for key, value in errors.items():
+            parsed = initial_error_key(key)
+            if parsed is None:
+                raise ValueError(f"initial error {key!r}; allowed: platform_error[i] or arm_error[i], i in 0..2")
+            values[parsed[0]][parsed[1]] = float(value)
+        initial = replace(self.initial, **{name: tuple(v) for name, v in values.items()})
+        return replace(self, initial=initial)
 
     # -- platform ------------------------------------------------------------------------------
 

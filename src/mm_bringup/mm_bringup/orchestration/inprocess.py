@@ -29,6 +29,7 @@ studies (:mod:`mm_bringup.study`). Its batched twin, for studies on the exact-mo
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -122,6 +123,7 @@ class InProcessLoop:
     ``pybullet`` or ``model``. `trajectory`: name or file. `seed`: radio generator. `controller`: a registered
     controller (mm_control.registry); `gains`: its validated gains by node (None: from `gains_file`, else its
     own file). `record`: keep every tick (commands in `records`, the bag's values for :meth:`run_data`).
+    `initial_state`: components of the trajectory's initial errors replaced (``arm_error[i]``, ...; a study's).
     """
 
     control_rate_hz: float = BridgeConfig.control_rate_hz
@@ -139,6 +141,7 @@ class InProcessLoop:
     armature: bool = True
     record: bool = False
     records: list[TickRecord] = field(default_factory=list)
+    initial_state: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if isinstance(self.hardware, HardwareConfig):
@@ -157,6 +160,8 @@ class InProcessLoop:
         self.sim = Simulator(make_plant(kind, hw, physics_dt=1.0 / physics_hz), hw,
                              control_dt=self.control_dt, seed=self.seed, watchdog_timeout_s=self.watchdog_timeout_s)
         self.traj: Trajectory = load_trajectory(self.trajectory, params=model)
+        if self.initial_state:
+            self.traj = self.traj.with_initial_errors(self.initial_state)
         q0, _nu0 = self.traj.initial_state()
         self.sim.reset(np.array([float(v) for v in q0]))
         self.spec = get_controller(self.controller, option="controller")

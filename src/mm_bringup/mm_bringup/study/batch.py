@@ -127,9 +127,10 @@ class BatchLoop:
             why = unsupported(cfg, hw)
             if why:
                 raise Unsupported(f"sample {i}: {why}")
-            key = (files.trajectory, tuple(sorted(as_dict(model).items())))
+            key = (files.trajectory, tuple(sorted(as_dict(model).items())), tuple(sorted(cfg.initial_state.items())))
             if key not in trajectories:
-                trajectories[key] = load_trajectory(files.trajectory, params=model)
+                traj = load_trajectory(files.trajectory, params=model)
+                trajectories[key] = traj.with_initial_errors(cfg.initial_state) if cfg.initial_state else traj
             traj = trajectories[key]
             duration = float(cfg.duration if cfg.duration is not None else traj.duration)
             samples.append(_Sample(cfg=cfg, hw=hw, robot=robot, model=model, gains=load_sample_gains(files), traj=traj,

@@ -222,7 +222,9 @@ def _rerun(args: argparse.Namespace) -> int:
     hardware = str((folder / "hardware.yaml").resolve()) if (folder / "hardware.yaml").exists() else files.hardware
     own = folder / controller / "gains.yaml"  # the controller's params file with the sample's gains
     gains = own.resolve() if own.exists() else (Path(files.gains) if files.gains else None)
-    options = RunOptions(controller=controller, trajectory=files.trajectory, hardware=hardware, gains=gains,
+    trajectory = str((folder / "trajectory.yaml").resolve()) if (folder / "trajectory.yaml").exists() \
+        else files.trajectory  # the sample's initial errors
+    options = RunOptions(controller=controller, trajectory=trajectory, hardware=hardware, gains=gains,
                          plant=cfg.plant, duration_s=cfg.duration, seed=cfg.seed, control_rate_hz=cfg.control_rate,
                          out=args.out or folder / controller / "run",
                          robot=tuple(f"{k}={float(v)!r}" for k, v in cfg.robot.items()),

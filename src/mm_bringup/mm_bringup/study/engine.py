@@ -24,6 +24,7 @@ import yaml
 from mm_bringup.analysis import tracking
 from mm_control.reference import wrap_angle
 from mm_control.registry import DEFAULT
+from mm_description.errors import ConfigError
 from mm_description.files import load_yaml
 from mm_description.params import PAPER, RobotParams, apply_overrides, as_dict
 from mm_description.urdf import JOINT_LIMITS
@@ -56,7 +57,8 @@ class SampleConfig:
     `hardware_overrides`: {section: {key: value}} on the `hardware` preset or file. `gain_overrides`:
     {node: {name: value}} on the `gains` file (node ``/**`` for the shared section). `robot`, `model`:
     RobotParams overrides (mm_description.params.apply_overrides) of the simulated robot and of the
-    controllers' model.
+    controllers' model. `initial_state`: {``platform_error[i]`` or ``arm_error[i]``: value} on the trajectory's
+    initial errors ([m, m, rad]; [rad]; :meth:`mm_control.trajectory.Trajectory.with_initial_errors`).
     """
 
     controller: str = DEFAULT
@@ -71,6 +73,7 @@ class SampleConfig:
     robot: Mapping[str, float] = field(default_factory=dict)
     model: Mapping[str, float] = field(default_factory=dict)
     seed: int = 0
+    initial_state: Mapping[str, float] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -112,6 +115,32 @@ def hardware_document(cfg: SampleConfig) -> dict[str, Any] | None:
         doc = {"extends": cfg.hardware}
     for section, values in cfg.hardware_overrides.items():
         doc[section] = {**(doc.get(section) or {}), **values}
+    return doc
+
+
+def trajectory_document(cfg: SampleConfig) -> dict[str, Any] | None:
+    """The trajectory file of the sample (its YAML trajectory with the sample's initial errors), or None when it
+    sets none; ConfigError for a CSV trajectory, whose file has no initial state to set."""
+    from mm_control.trajectory import initial_error_key  # noqa: PLC0415
+    from mm_control.trajectory_file import resolve_trajectory_path  # noqa: PLC0415
+
+    if not cfg.initial_state:
+        return None
+    path = resolve_trajectory_path(cfg.trajectory)
+    if path.suffix.lower() == ".csv":
+        raise ConfigError("trajectory", cfg.trajectory, "a YAML trajectory (trajectory.initial_state.* sets its "
+                          "initial_state; a CSV trajectory has none)")
+    doc = load_yaml(path, what="trajectory file")
+    initial = dict(doc.get("initial_state") or {})
+    for key, value in cfg.initial_state.items():
+        parsed = initial_error_key(key)
+        if parsed is None:
+            raise ConfigError("initial_state", key, "platform_error[i] or arm_error[i], i in 0..2")
+        name, i = parsed
+        vector = [float(v) for v in initial.get(name, [0.0, 0.0, 0.0])]
+        vector[i] = float(value)
+        initial[name] = vector
+    doc["initial_state"] = initial
     return doc
 
 
@@ -197,9 +226,11 @@ def load_sample_gains(cfg: SampleConfig) -> Any:
         return load_controller_gains(spec, path)
 
 
-def mm_run_command(cfg: SampleConfig, *, hardware_file: str | None, gains_file: str | None) -> list[str]:
-    """The `mm run` arguments that run this sample as the full graph (files: the sample's hardware and gains)."""
-    args = ["mm", "run", "--controller", cfg.controller, "--trajectory", cfg.trajectory,
+def mm_run_command(cfg: SampleConfig, *, hardware_file: str | None, gains_file: str | None,
+                   trajectory_file: str | None = None) -> list[str]:
+    """The `mm run` arguments that run this sample as the full graph (files: the sample's hardware, gains and
+    trajectory)."""
+    args = ["mm", "run", "--controller", cfg.controller, "--trajectory", trajectory_file or cfg.trajectory,
             "--hardware", hardware_file or cfg.hardware, "--plant", cfg.plant, "--seed", str(cfg.seed),
             "--control-rate", repr(float(cfg.control_rate))]
     if cfg.duration is not None:
@@ -230,7 +261,7 @@ def scalar_loop(cfg: SampleConfig) -> tuple[Any, Any, RobotParams, RobotParams]:
     gains = load_sample_gains(cfg)
     loop = InProcessLoop(control_rate_hz=cfg.control_rate, hardware=hw, gains=gains, robot=robot, model=model,
                          plant=cfg.plant, trajectory=cfg.trajectory, seed=cfg.seed, controller=cfg.controller,
-                         record=True)
+                         record=True, initial_state=cfg.initial_state)
     return loop, gains, robot, model
 
 

@@ -25,7 +25,8 @@ import yaml
 
 from mm_bringup.study import job, report
 from mm_bringup.study.engine import (IN_PROCESS, SampleConfig, gains_document, hardware_document, load_sample_gains,
-                                     located, mm_run_command, resolve_gain_overrides, robot_and_model, run_sample)
+                                     located, mm_run_command, resolve_gain_overrides, robot_and_model, run_sample,
+                                     trajectory_document)
 from mm_bringup.study.sampling import draw
 from mm_bringup.study.spec import StudySpec, parse_study
 from mm_description.errors import ConfigError
@@ -45,6 +46,7 @@ def sample_config(spec: StudySpec, values: Mapping[str, Any], controller: str, *
     hardware: dict[str, dict[str, Any]] = {}
     robot, model = dict(b.robot), dict(b.model)
     gains_flat: dict[str, Any] = {}
+    initial: dict[str, float] = {}
     seed, control_rate = b.seed, b.control_rate
     for key, value in values.items():
         head, _, rest = key.partition(".")
@@ -59,11 +61,14 @@ def sample_config(spec: StudySpec, values: Mapping[str, Any], controller: str, *
         elif head == "hardware":
             section, _, name = rest.partition(".")
             hardware.setdefault(section, {})[name] = value
+        elif head == "trajectory":  # trajectory.initial_state.<name>[i]
+            initial[rest.partition(".")[2]] = float(value)
         else:
             gains_flat[key] = value
     cfg = SampleConfig(controller=controller, trajectory=b.trajectory, hardware=b.hardware,
                        hardware_overrides=hardware, plant=b.plant, duration=b.duration,
-                       control_rate=control_rate, gains=b.gains, robot=robot, model=model, seed=seed)
+                       control_rate=control_rate, gains=b.gains, robot=robot, model=model, seed=seed,
+                       initial_state=initial)
     if gains_flat:
         base_gains = located(cfg, root).gains
         cfg = replace(cfg, gain_overrides=resolve_gain_overrides(base_gains, gains_flat, controller))
@@ -114,6 +119,7 @@ def prepare(spec: StudySpec, out: Path) -> list[dict[str, Any]]:
                 cfg = sample_config(spec, values, c)
                 robot_and_model(cfg)
                 load_sample_gains(cfg)
+                trajectory_document(cfg)
                 BridgeConfig(control_rate_hz=float(cfg.control_rate))  # the rate the bridge accepts
             except ConfigError as err:
                 raise ConfigError(f"sample {i}: {err.field}", err.value, err.allowed, source=spec.source) from None
@@ -135,6 +141,10 @@ def prepare(spec: StudySpec, out: Path) -> list[dict[str, Any]]:
         if hw is not None:
             hw_file = (rel / "hardware.yaml").as_posix()
             atomic_write(d / "hardware.yaml", yaml.safe_dump(hw, sort_keys=False))
+        traj, traj_file = trajectory_document(located(first, out)), None  # the sample's initial errors
+        if traj is not None:
+            traj_file = (rel / "trajectory.yaml").as_posix()
+            atomic_write(d / "trajectory.yaml", yaml.safe_dump(traj, sort_keys=False))
         for c, cfg in s["configs"].items():
             (d / c).mkdir(exist_ok=True)
             gains, gains_file = gains_document(located(cfg, out)), None  # the controller's own file, overrides applied
@@ -142,7 +152,7 @@ def prepare(spec: StudySpec, out: Path) -> list[dict[str, Any]]:
                 gains_file = (rel / c / "gains.yaml").as_posix()
                 atomic_write(d / c / "gains.yaml", yaml.safe_dump(gains, sort_keys=False))
             atomic_write(d / c / "config.json", json.dumps(cfg.as_dict(), indent=1) + "\n")
-            command = mm_run_command(cfg, hardware_file=hw_file, gains_file=gains_file)
+            command = mm_run_command(cfg, hardware_file=hw_file, gains_file=gains_file, trajectory_file=traj_file)
             atomic_write(d / c / "command.txt", " ".join(command) + f" --out {(rel / c / 'run').as_posix()}\n")
     return samples
 

@@ -133,8 +133,16 @@ def check_key(key: str, source: str, controllers: tuple[str, ...] = ()) -> None:
     if head == "gains":
         _check_gain_key(key, source, controllers)
         return
-    raise ConfigError(f"vary.{key}", key, "a key under robot., model., hardware.<section>., gains.<node>., or seed "
-                      "or control_rate",
+    if head == "trajectory":
+        from mm_control.trajectory import initial_error_key  # noqa: PLC0415
+
+        section, _, name = rest.partition(".")
+        if section != "initial_state" or initial_error_key(name) is None:
+            raise ConfigError(f"vary.{key}", key, "trajectory.initial_state.platform_error[i] or "
+                              "trajectory.initial_state.arm_error[i], i in 0..2 ([m, m, rad]; [rad])", source=source)
+        return
+    raise ConfigError(f"vary.{key}", key, "a key under robot., model., hardware.<section>., gains.<node>., "
+                      "trajectory.initial_state., or seed or control_rate",
                       source=source)
 
 
