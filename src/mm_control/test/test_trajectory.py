@@ -361,3 +361,16 @@ def test_wrap_angle_stays_in_minus_pi_pi() -> None:
     assert wrap_angle(3 * math.pi) == pytest.approx(math.pi)
     assert wrap_angle(-math.pi) == pytest.approx(math.pi)
     assert wrap_angle(-3.0) == pytest.approx(-3.0)
+
+
+def test_initial_errors_are_replaced_component_by_component_and_a_bad_key_is_named() -> None:
+    from mm_control.trajectory_file import load_trajectory
+
+    traj = load_trajectory("paper")
+    moved = traj.with_initial_errors({"arm_error[1]": 0.0, "platform_error[2]": 0.05})
+    assert moved.initial.arm_error == (traj.initial.arm_error[0], 0.0, traj.initial.arm_error[2])
+    assert moved.initial.platform_error == (0.0, 0.0, 0.05)
+    assert moved.initial_state()[0][2] == pytest.approx(traj.initial_state()[0][2] - 0.05)  # q_v = q_v_r - e(0)
+    assert traj.initial.arm_error == (-0.14, -0.14, -0.26)  # the original is unchanged
+    with pytest.raises(ValueError, match=r"'arm_error\[3\]'; allowed: platform_error\[i\] or arm_error\[i\]"):
+        traj.with_initial_errors({"arm_error[3]": 0.0})
