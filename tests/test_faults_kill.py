@@ -38,9 +38,14 @@ DT_NS = round(1e9 / BridgeConfig.control_rate_hz)  # one tick at the default rat
 NO_HANG_S = 150.0
 #: A failure bound [s] on the nodes' stop after their supervisor's death (never a timing assertion).
 ORPHAN_STOP_S = 20.0
+#: Sim seconds of a run that is killed: its bag grows to about 1.6 MB at 125 Hz (80 kB per sim second), so a kill
+#: at KILL_AT_BYTES lands in its first fifth, well before the bridge's last tick, however the recorder's
+#: flushes (every second of wall time) fall; the run ends on the kill, not on its duration.
+RUN_S = 20.0
+KILL_AT_BYTES = 300_000
 
 
-def kill_when_running(name: str, out: Path, *, bag_bytes: int = 300_000) -> threading.Thread:
+def kill_when_running(name: str, out: Path, *, bag_bytes: int = KILL_AT_BYTES) -> threading.Thread:
     """A thread that SIGKILLs node `name` once the run's bag holds `bag_bytes` (the run is ticking)."""
     def kill() -> None:
         deadline = time.monotonic() + NO_HANG_S
@@ -99,7 +104,7 @@ def test_a_killed_controller_ends_the_run_after_the_watchdog_zeroed_its_torques(
         victim: str, controller: str, zeroed: list[int], tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / victim
-    options = RunOptions(controller=controller, duration_s=6.0, out=out, progress=False,
+    options = RunOptions(controller=controller, duration_s=RUN_S, out=out, progress=False,
                          hardware="ideal", analyse=False)
     code, wall, text = _run_and_kill(victim, options, capsys)
     assert code == 1
@@ -140,7 +145,7 @@ def json_exit_codes(summary: str) -> dict[str, str]:
 def test_a_killed_bridge_ends_the_run_at_once_and_the_bag_is_still_analysed(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "bridge"
-    options = RunOptions(duration_s=6.0, out=out, progress=False, hardware="ideal")
+    options = RunOptions(duration_s=RUN_S, out=out, progress=False, hardware="ideal")
     code, wall, text = _run_and_kill("bridge", options, capsys)
     assert code == 1
     assert "FAILED: node bridge died with exit code -9" in text, text
@@ -161,7 +166,7 @@ def _alive(pid: int) -> bool:
 def test_a_killed_supervisor_leaves_no_node_running_and_the_bag_finalized(compose: bool, ros_domain: int,
                                                                           tmp_path: Path) -> None:
     out = tmp_path / "run"
-    cmd = [find_executable("mm"), "run", "--duration", "6", "--hardware", "ideal", "--out", str(out),
+    cmd = [find_executable("mm"), "run", "--duration", str(RUN_S), "--hardware", "ideal", "--out", str(out),
            "--domain-id", str(ros_domain), "--no-progress", *(["--compose"] if compose else [])]
     expected = {"container"} if compose else set(node_names("decentralized"))
     with (tmp_path / "mm.log").open("w") as log:
@@ -171,7 +176,7 @@ def test_a_killed_supervisor_leaves_no_node_running_and_the_bag_finalized(compos
         deadline = time.monotonic() + NO_HANG_S
         mcap = out / "bag" / "bag_0.mcap"
         while time.monotonic() < deadline and mm.poll() is None:
-            if mcap.exists() and mcap.stat().st_size > 300_000:  # the bridge is stepping
+            if mcap.exists() and mcap.stat().st_size > KILL_AT_BYTES:  # the bridge is stepping
                 pids = run_processes(out / "params.yaml")
                 break
             time.sleep(0.05)

@@ -112,7 +112,8 @@ def test_the_computed_torque_graph_runs_and_records_both_efforts(tmp_path: Path)
 
 
 def test_a_killed_recorder_is_reported_and_its_bag_recovered(tmp_path: Path) -> None:
-    options = RunOptions(duration_s=6.0, out=tmp_path / "killed", progress=False,
+    # 20 s of sim (a 1.6 MB bag at 125 Hz): the kill at 200 kB lands early in the run, before the bridge ends it
+    options = RunOptions(duration_s=20.0, out=tmp_path / "killed", progress=False,
                          hardware="ideal")
     prepared = prepare(options)
 
