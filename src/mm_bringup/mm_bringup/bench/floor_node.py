@@ -25,6 +25,12 @@ ROLES = ("recorder", "trajectory_generator", "platform_controller", "arm_control
 GRACE_S = 1.0
 #: Wall seconds without a completed tick after which the floor run fails.
 STALL_S = 20.0
+#: Wall seconds after which the bridge sends tick 0 again while no node has answered it: the topics are
+#: volatile, so a reader that matches the bridge's writer only after tick 0 went out never gets it (the real
+#: graph waits for its nodes' matched-writer reports instead; the floor has none). A node that has answered
+#: tick 0 answers a repeated one again, so the repeat reaches a reader that missed any node's tick 0; the
+#: bridge takes the commands of a tick once.
+RESEND_S = 1.0
 
 
 def _topics():  # noqa: ANN202 - the contract's topics used by the chain, imported late (rclpy-free caller)
@@ -96,8 +102,9 @@ def make_node(role: str, *, ticks: int, rate_hz: float):  # noqa: ANN201
     """The floor node `role`: publishes its outputs for tick k once every input of tick k is in.
 
     The bridge starts tick 0 when the graph holds every other node's subscriptions and publishers (plus
-    :data:`GRACE_S`), publishes tick k+1 from the callback that completes tick k, and completes
-    ``finished`` after `ticks` ticks; ``us_per_tick`` is then its wall time per tick [us]."""
+    :data:`GRACE_S`), sends it again every :data:`RESEND_S` until it is answered, publishes tick k+1 from the
+    callback that completes tick k, and completes ``finished`` after `ticks` ticks; ``us_per_tick`` is then its
+    wall time per tick [us]."""
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.task import Future
@@ -133,6 +140,9 @@ def make_node(role: str, *, ticks: int, rate_hz: float):  # noqa: ANN201
                 return
             ns = stamp_to_ns(_time(msg))
             latest[name] = ns
+            if role != "bridge" and ns == state["done_stamp"] == 0 and all(latest.get(t) == 0 for t in want):
+                publish(0)  # the bridge sent tick 0 again (RESEND_S): so does every node after it
+                return
             if ns <= state["done_stamp"] or any(latest.get(t) != ns for t in want):
                 return
             state["done_stamp"] = ns
@@ -167,7 +177,11 @@ def make_node(role: str, *, ticks: int, rate_hz: float):  # noqa: ANN201
                 if time.monotonic() - state["ready_at"] < GRACE_S:
                     return
                 state["t0"] = time.perf_counter()
-                state["last"] = time.monotonic()
+                state["last"] = state["sent"] = time.monotonic()
+                publish(0)
+            elif state["k"] == 0 and time.monotonic() - state["sent"] > RESEND_S:
+                state["t0"] = time.perf_counter()  # the chain's first tick starts with the tick 0 that arrives
+                state["sent"] = time.monotonic()
                 publish(0)
             elif not node.finished.done() and time.monotonic() - state["last"] > STALL_S:  # type: ignore[attr-defined]
                 node.finished.set_exception(RuntimeError(  # type: ignore[attr-defined]
