@@ -139,7 +139,7 @@ def make_node(role: str, *, ticks: int, rate_hz: float):  # noqa: ANN201
                 latest[name] = latest.get(name, 0) + 1  # raw bytes: counted, as the recorder would write them
                 return
             ns = stamp_to_ns(_time(msg))
-            latest[name] = ns
+            latest[name] = max(ns, latest.get(name, -1))  # a late repeat of tick 0 does not hide a newer tick
             if role != "bridge" and ns == state["done_stamp"] == 0 and all(latest.get(t) == 0 for t in want):
                 publish(0)  # the bridge sent tick 0 again (RESEND_S): so does every node after it
                 return
