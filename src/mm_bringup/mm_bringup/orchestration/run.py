@@ -43,6 +43,7 @@ from mm_bringup.analysis import tracking
 from mm_bringup.bag import BagDamagedError, bag_info, recover
 from mm_bringup.orchestration.graph import ANY_NODE, endpoints, node_command, node_names, per_tick_topics
 from mm_bringup.orchestration.processes import NodeSpec, ProcessGroup, RunningNode, lease_domain, ros_environment
+from mm_bringup.orchestration.recorder_config import NODE_NAME as RECORDER
 from mm_bringup.orchestration.run_checks import PUBLISHED, RunChecks, bridge_report, check_run, loop_times
 from mm_bringup.orchestration.run_config import FOXGLOVE_VIEW, PreparedRun, RunOptions, prepare, write_params_file
 from mm_description.errors import ConfigError, MmError
@@ -256,7 +257,7 @@ def _execute(run: PreparedRun, domain: int, clock: PhaseClock,
     finally:
         stopping = time.monotonic()
         # The recorder last: a writer's stop waits for its last samples to be acknowledged (the bridge's does).
-        last = [n for n in group.nodes if n == "recorder"]
+        last = [n for n in group.nodes if n == RECORDER]
         exit_codes = group.stop([n for n in group.nodes if n not in last])
         if last:
             exit_codes.update(group.stop(last))

@@ -321,7 +321,8 @@ def compare_studies(first: Sequence[Mapping[str, Any]], other: Sequence[Mapping[
         only = sorted(a.keys() ^ b.keys())[:3]
         raise ConfigError("studies", f"(sample, controller) {only} in one of them only",
                           "two studies of the same samples and controllers")
-    keys = [k for k in varied_keys(first) if k in varied_keys(other)]
+    theirs = set(varied_keys(other))
+    keys = [k for k in varied_keys(first) if k in theirs]
     for key in sorted(a):
         for k in keys:
             x, y = a[key].get(k), b[key].get(k)
