@@ -36,6 +36,7 @@ from mm_sim import conversions as conv
 from mm_sim.bridge_config import PARAMETERS, BridgeConfig, Mode
 from mm_sim.bridge_status import bridge_status
 from mm_description.runtime.robot_parameters import ROBOT, declare_robot
+from mm_sim.graph_gate import unmatched
 from mm_sim.config import Drive, HardwareConfig, load_hardware_file, load_preset
 from mm_sim.lockstep import ARM, WHEEL, Advance, Lockstep, Rejected
 from mm_sim.loop_stats import LoopStats
@@ -53,6 +54,8 @@ LOG_PERIOD_S = 1.0
 ACK_TIMEOUT_S = 3.0
 #: The same wait when a signal stops the bridge before its end, within the process's bounded teardown (4 s).
 ACK_TEARDOWN_S = 2.0
+#: Wall seconds of start-up after which the bridge says, every as many seconds, which match the first tick waits for.
+STARTUP_LOG_AFTER_S = 5.0
 
 
 class Bridge(Node):
@@ -102,6 +105,8 @@ class Bridge(Node):
             self.counters[f"rejected.{self._topic_of[side]}"] = 0
         #: Warnings throttled per key (a topic; lockstep timeouts): one busy topic never hides another.
         self._throttled_log = ThrottledLog(self.get_logger().warning, LOG_PERIOD_S)
+        self._startup_log = ThrottledLog(self.get_logger().info, STARTUP_LOG_AFTER_S)
+        self._created_s = time.monotonic()
         self.done = False
         #: Completed by _finish, after the last tick: ends the process's spin (mm_description.runtime.hosted.RunClock).
         self.finished: Future = Future()
@@ -134,46 +139,42 @@ class Bridge(Node):
 
     def _graph_ready(self) -> bool:
         c = self.cfg
-        own_writers = (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_truth_joints)
-        return (all(0 < sub.get_publisher_count() >= self.count_publishers(sub.topic_name)
-                    for sub in self._effort_subs)
+        if not (all(sub.get_publisher_count() > 0 for sub in self._effort_subs)
                 and self.pub_joints.get_subscription_count() > 0 and self.pub_odom.get_subscription_count() > 0
-                and all(pub.get_subscription_count() >= self.count_subscribers(pub.topic_name) for pub in own_writers)
                 and (not c.wait_for_recorder or (self.pub_truth.get_subscription_count() > 0
                                                  and self.pub_truth_joints.get_subscription_count() > 0))
-                and all(self.count_publishers(topic) > 0 for topic in c.wait_for_topics)
-                and all(self._node_matched(node) for node in self._awaited | set(self._matches)))
+                and all(self.count_publishers(topic) > 0 for topic in c.wait_for_topics)):
+            return False
+        missing = self._unmatched()
+        if missing and time.monotonic() - self._created_s > STARTUP_LOG_AFTER_S:
+            self._startup_log("start-up", "the first tick waits for: " + "; ".join(missing))
+        return not missing
+
+    def _unmatched(self) -> list[str]:
+        """graph_gate.unmatched over the nodes' reports and the bridge's own endpoints."""
+        own_writers = (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_truth, self.pub_truth_joints)
+        own: dict[tuple[bool, str], str] = {(True, pub.topic_name): str(pub.get_subscription_count())
+                                            for pub in own_writers}
+        own.update({(False, sub.topic_name): str(sub.get_publisher_count()) for sub in self._effort_subs})
+        return unmatched({**self._matches, self.get_name(): own}, self._awaited,
+                         lambda writer, topic: self.count_publishers(topic) if writer else self.count_subscribers(topic),
+                         ignored=(self.cfg.diagnostics_topic, self.cfg.robot_description_topic))
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             matches = {(kv.key.startswith(topics.MATCHED_SUBSCRIPTIONS), kv.key.split(":", 1)[1]): kv.value
                        for kv in status.values
                        if kv.key.startswith((topics.MATCHED_PUBLISHERS, topics.MATCHED_SUBSCRIPTIONS))}
-            if matches or status.name in self._awaited:
+            if (matches or status.name in self._awaited) and status.name != self.get_name():
                 self._matches[status.name] = matches
-
-    def _node_matched(self, node: str) -> bool:
-        """Whether `node`'s last /diagnostics reports, for every topic it subscribes, a reader matched with every
-        publisher of the graph, and for every topic it publishes, a writer matched with every subscriber.
-        Discovery is asymmetric: both sides of a pair must have matched, since a volatile reader misses what was
-        written before it matched, and a volatile writer sends nothing to a reader it has not matched
-        (/diagnostics and the URDF, which are not per tick, are not waited for)."""
-        matches = self._matches.get(node)
-        if matches is None:
-            return False
-        for (writer, topic), matched in matches.items():
-            if topic in (self.cfg.diagnostics_topic, self.cfg.robot_description_topic):
-                continue
-            needed = self.count_subscribers(topic) if writer else self.count_publishers(topic)
-            if not matched.isdigit() or int(matched) < needed:
-                return False
-        return True
 
     def _try_start(self) -> None:
         if self._started or (self.cfg.wait_for_graph and not self._graph_ready()):
             return
         self._started = True
         self._start_timer.cancel()
+        self.get_logger().info(f"first tick after {time.monotonic() - self._created_s:.2f} s of start-up"
+                               + (": every reader and writer of the graph matched" if self.cfg.wait_for_graph else ""))
         if self.cfg.wait_for_graph:  # only the start waits for the nodes' reports
             self.destroy_subscription(self._status_sub)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
