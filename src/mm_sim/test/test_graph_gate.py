@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from mm_sim.graph_gate import unmatched
 
 CLOCK, REF = "/clock", "/mm/reference/arm"
 
 
-def counts(table: dict[tuple[bool, str], int]):
+def counts(table: dict[tuple[bool, str], int]) -> Callable[[bool, str], int]:
     return lambda writer, topic: table.get((writer, topic), 0)
 
 

@@ -156,8 +156,10 @@ class Bridge(Node):
         own: dict[tuple[bool, str], str] = {(True, pub.topic_name): str(pub.get_subscription_count())
                                             for pub in own_writers}
         own.update({(False, sub.topic_name): str(sub.get_publisher_count()) for sub in self._effort_subs})
-        return unmatched({**self._matches, self.get_name(): own}, self._awaited,
-                         lambda writer, topic: self.count_publishers(topic) if writer else self.count_subscribers(topic),
+        def graph_count(writer: bool, topic: str) -> int:
+            return self.count_publishers(topic) if writer else self.count_subscribers(topic)
+
+        return unmatched({**self._matches, self.get_name(): own}, self._awaited, graph_count,
                          ignored=(self.cfg.diagnostics_topic, self.cfg.robot_description_topic))
 
     def _on_status(self, msg: DiagnosticArray) -> None:
