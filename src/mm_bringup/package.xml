@@ -24,6 +24,7 @@
   <exec_depend>python3-pyarrow-pip</exec_depend>
   <exec_depend>python3-ray-pip</exec_depend>
   <exec_depend>python3-optuna-pip</exec_depend>
+  <exec_depend>python3-cmaes-pip</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -43,7 +43,14 @@ class Actuators:
         self.omega_0 = per_actuator(params.wheel_speed_limit, params.servo_speed_limit)  # no-load speed [rad/s]
         self.viscous = per_actuator(params.wheel_viscous, params.servo_viscous, config.viscous)  # b [N m s/rad]
         self.coulomb = per_actuator(params.wheel_coulomb, params.servo_coulomb, config.coulomb)  # tau_c [N m]
-        self._voltage = config.drive is Drive.VOLTAGE
+        #: Per actuator: driven by voltage (PWM) rather than torque (Drive, per group).
+        self.voltage = tuple(bool(v) for v in per_actuator(float(config.wheel is Drive.VOLTAGE),
+                                                            float(config.servo is Drive.VOLTAGE)))
+        self._voltage = all(self.voltage)
+        self._mixed = any(self.voltage) and not self._voltage
+        #: The torque each driver is asked for per newton metre of command (the group's command scale).
+        self.scale = per_actuator(config.wheel_command_scale, config.servo_command_scale)
+        self._scaled = any(s != 1.0 for s in self.scale)
         self._saturate = bool(config.torque_saturation or config.speed_saturation)
         self._speed_saturation = bool(config.speed_saturation)
         self._viscous = bool(config.viscous)
@@ -57,15 +64,27 @@ class Actuators:
         Torque drive: torque saturation clips to +-stall; speed saturation clips to the DC-motor envelope
         [-T_s (1 + omega/omega_0), T_s (1 - omega/omega_0)] intersected with +-T_s. Voltage drive
         (:class:`~mm_sim.config.Drive`): T_s (u - omega/omega_0) with the duty u = tau_cmd / T_s clipped to
-        [-1, 1]. Clipped actuators are counted in :attr:`saturations`.
+        [-1, 1]. Each group's command is first multiplied by its command scale (:attr:`scale`). Clipped
+        actuators are counted in :attr:`saturations`.
         """
+        if self._scaled:
+            tau_cmd = [c * s for c, s in zip(tau_cmd, self.scale)]
         if self._voltage:
             return self._voltage_torque(tau_cmd, omega)
+        if self._mixed:  # one group on each drive: wheels [0, 2), servos [2, 5)
+            wheels, servos = ((self._voltage_torque, self._torque) if self.voltage[0]
+                              else (self._torque, self._voltage_torque))
+            return (wheels(tau_cmd[:N_WHEELS], omega[:N_WHEELS], self.stall[:N_WHEELS], self.omega_0[:N_WHEELS])
+                    + servos(tau_cmd[N_WHEELS:], omega[N_WHEELS:], self.stall[N_WHEELS:], self.omega_0[N_WHEELS:]))
+        return self._torque(tau_cmd, omega)
+
+    def _torque(self, tau_cmd: Sequence[float], omega: Sequence[float], stall: Sequence[float] | None = None,
+                omega_0s: Sequence[float] | None = None) -> list[float]:
         if not self._saturate:
             return [float(c) for c in tau_cmd]
         speed_saturation = self._speed_saturation
         tau: list[float] = []
-        for cmd, w, T_s, omega_0 in zip(tau_cmd, omega, self.stall, self.omega_0):
+        for cmd, w, T_s, omega_0 in zip(tau_cmd, omega, stall or self.stall, omega_0s or self.omega_0):
             hi, lo = T_s, -T_s
             if speed_saturation:  # back-EMF: less torque in the direction of motion, T_s (1 -+ omega/omega_0)
                 ratio = w / omega_0
@@ -81,9 +100,10 @@ class Actuators:
             tau.append(float(clipped))
         return tau
 
-    def _voltage_torque(self, tau_cmd: Sequence[float], omega: Sequence[float]) -> list[float]:
+    def _voltage_torque(self, tau_cmd: Sequence[float], omega: Sequence[float], stall: Sequence[float] | None = None,
+                        omega_0s: Sequence[float] | None = None) -> list[float]:
         tau: list[float] = []
-        for cmd, w, T_s, omega_0 in zip(tau_cmd, omega, self.stall, self.omega_0):
+        for cmd, w, T_s, omega_0 in zip(tau_cmd, omega, stall or self.stall, omega_0s or self.omega_0):
             u = cmd / T_s
             if u > 1.0 or u < -1.0:
                 self.saturations += 1

@@ -47,7 +47,9 @@ class BatchActuators:
         self.coulomb = np.where(coulomb, _per_actuator([p.wheel_coulomb for p in params],
                                                        [p.servo_coulomb for p in params]), 0.0)
         self._inv_scale = np.array([1.0 / c.coulomb_velocity_scale for c in configs])[:, None]
-        self._voltage = np.array([c.drive is Drive.VOLTAGE for c in configs])[:, None]
+        self._voltage = _per_actuator([c.wheel is Drive.VOLTAGE for c in configs],
+                                      [c.servo is Drive.VOLTAGE for c in configs]) > 0.5
+        self.scale = _per_actuator([c.wheel_command_scale for c in configs], [c.servo_command_scale for c in configs])
         self._saturate = np.array([bool(c.torque_saturation or c.speed_saturation) for c in configs])[:, None]
         self._speed_saturation = np.array([bool(c.speed_saturation) for c in configs])[:, None]
         self.saturations = np.zeros(len(params), dtype=np.int64)
@@ -55,6 +57,7 @@ class BatchActuators:
     def motor_torque(self, tau_cmd: Array, omega: Array) -> Array:
         """Delivered torque (N, 5) [N m] for `tau_cmd` at the rates `omega` (N, 5) [rad/s]
         (:meth:`mm_sim.actuators.Actuators.motor_torque`)."""
+        tau_cmd = tau_cmd * self.scale
         T_s, omega_0 = self.stall, self.omega_0
         ratio = omega / omega_0
         speed = self._speed_saturation

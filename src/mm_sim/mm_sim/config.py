@@ -66,6 +66,10 @@ def _check_bool(name: str, value: object) -> None:
         raise ConfigError(name, value, "true or false")
 
 
+#: The largest command scale a hardware file may set (ActuatorConfig.*_command_scale).
+MAX_COMMAND_SCALE = 1000.0
+
+
 class Drive(Enum):
     """What the motor drivers turn a torque command into.
 
@@ -89,7 +93,11 @@ class ActuatorConfig:
     `torque_saturation`: |tau| <= stall torque. `speed_saturation`: the DC-motor torque-speed
     envelope, tau in [-T_s (1 + omega/omega_0), T_s (1 - omega/omega_0)] (clipped to +-T_s), which
     makes omega_0 (the no-load speed limit) the top speed. `drive`: see :class:`Drive` (the saturation
-    switches apply to the torque drive; a voltage drive saturates at full duty by construction).
+    switches apply to the torque drive; a voltage drive saturates at full duty by construction), for both
+    groups unless `wheel_drive` (the two wheel motors) or `servo_drive` (the three MX-64T) names another.
+    `wheel_command_scale`, `servo_command_scale`: the factor between the controller's torque command and
+    the torque the group's driver is asked for (Section 5 turns torques into PWM through a map it does not
+    give; 1: the command is the torque).
     """
 
     armature: bool = True
@@ -99,13 +107,32 @@ class ActuatorConfig:
     torque_saturation: bool = True
     speed_saturation: bool = True
     drive: Drive = Drive.TORQUE
+    wheel_drive: Drive | None = None
+    servo_drive: Drive | None = None
+    wheel_command_scale: float = 1.0
+    servo_command_scale: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("armature", "viscous", "coulomb", "torque_saturation", "speed_saturation"):
             _check_bool(name, getattr(self, name))
         if not isinstance(self.drive, Drive):
             raise ConfigError("drive", self.drive, str([d.value for d in Drive]))
+        for name in ("wheel_drive", "servo_drive"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), Drive):
+                raise ConfigError(name, getattr(self, name), str([d.value for d in Drive]) + " or null (the drive)")
         _check_number("coulomb_velocity_scale", self.coulomb_velocity_scale, lower=0.0, upper=10.0, lower_open=True)
+        for name in ("wheel_command_scale", "servo_command_scale"):
+            _check_number(name, getattr(self, name), lower=0.0, upper=MAX_COMMAND_SCALE, lower_open=True)
+
+    @property
+    def wheel(self) -> Drive:
+        """The wheel motors' drive."""
+        return self.drive if self.wheel_drive is None else self.wheel_drive
+
+    @property
+    def servo(self) -> Drive:
+        """The servos' drive."""
+        return self.drive if self.servo_drive is None else self.servo_drive
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -251,7 +278,8 @@ class HardwareConfig:
 #: The sections of a hardware file and the dataclass of each.
 SECTIONS: dict[str, type] = {"actuators": ActuatorConfig, "sensors": SensorConfig, "link": LinkConfig,
                               "contact": ContactConfig}
-_ENUMS: dict[str, type[Enum]] = {"velocity": VelocityEstimate, "odometry": OdometrySource, "drive": Drive}
+_ENUMS: dict[str, type[Enum]] = {"velocity": VelocityEstimate, "odometry": OdometrySource, "drive": Drive,
+                                  "wheel_drive": Drive, "servo_drive": Drive}
 
 
 def _section(cls: type, data: object, source: str, section: str) -> Any:
@@ -264,12 +292,13 @@ def _section(cls: type, data: object, source: str, section: str) -> Any:
     for key, value in data.items():
         if key not in names:
             raise ConfigError(f"{section}.{key}", value, f"one of {sorted(names)}", source=source)
-        if key in _ENUMS:
+        if key in _ENUMS and not (value is None and key.endswith("_drive")):
             try:
                 value = _ENUMS[key](value)
             except ValueError:
-                raise ConfigError(f"{section}.{key}", value, str([v.value for v in _ENUMS[key]]),
-                                  source=source) from None
+                allowed = str([v.value for v in _ENUMS[key]]) + (" or null" if key.endswith("_drive") and key != "drive"
+                                                                   else "")
+                raise ConfigError(f"{section}.{key}", value, allowed, source=source) from None
         kwargs[key] = value
     try:
         return cls(**kwargs)

@@ -98,3 +98,51 @@ def test_a_hardware_file_selects_the_voltage_drive() -> None:
 
     with pytest.raises(ConfigError, match="actuators.drive"):
         parse_hardware({"extends": "paper", "actuators": {"drive": "current"}}, name="x")
+
+
+def test_each_group_takes_its_own_drive() -> None:
+    """Wheels on PWM, servos on a current loop (and the other way round): each group's torque is that of its drive
+    alone, the same as a robot with that drive on every actuator."""
+    from mm_sim.config import Drive
+
+    tau, omega = (0.5 * STALL).tolist(), (0.2 * OMEGA_0).tolist()
+    base = {"viscous": False, "coulomb": False}
+    on_torque = Actuators(PAPER, ActuatorConfig(**base)).motor_torque(tau, omega)
+    on_voltage = Actuators(PAPER, ActuatorConfig(drive=Drive.VOLTAGE, **base)).motor_torque(tau, omega)
+    wheels_pwm = Actuators(PAPER, ActuatorConfig(wheel_drive=Drive.VOLTAGE, **base))
+    servos_pwm = Actuators(PAPER, ActuatorConfig(drive=Drive.VOLTAGE, wheel_drive=Drive.TORQUE, **base))
+    assert wheels_pwm.motor_torque(tau, omega) == on_voltage[:2] + on_torque[2:]
+    assert servos_pwm.motor_torque(tau, omega) == on_torque[:2] + on_voltage[2:]
+    assert on_voltage[:2] != on_torque[:2] and on_voltage[2:] != on_torque[2:]  # the drives differ here
+    wheels_pwm.motor_torque((3.0 * STALL).tolist(), [0.0] * 5)
+    assert wheels_pwm.saturations == 5  # each clipped actuator once, whatever its drive
+
+
+def test_a_command_scale_multiplies_its_group_s_command_only() -> None:
+    act = Actuators(PAPER, ActuatorConfig(wheel_command_scale=30.0, servo_command_scale=0.5, viscous=False,
+                                          coulomb=False))
+    tau = [0.01, -0.01, 1.0, -2.0, 0.5]
+    np.testing.assert_allclose(act.motor_torque(tau, [0.0] * 5), [0.3, -0.3, 0.5, -1.0, 0.25], rtol=1e-15)
+    np.testing.assert_allclose(act.motor_torque([1.0] * 5, [0.0] * 5), [STALL[0]] * 2 + [0.5] * 3)  # then saturates
+
+
+def test_a_hardware_file_sets_each_group_and_refuses_what_it_cannot_be() -> None:
+    import pytest
+
+    from mm_description.errors import ConfigError
+    from mm_sim.config import Drive, parse_hardware
+
+    hw = parse_hardware({"extends": "paper", "actuators": {"drive": "voltage", "servo_drive": "torque",
+                                                           "wheel_command_scale": 30}}, name="x")
+    assert (hw.actuators.wheel, hw.actuators.servo) == (Drive.VOLTAGE, Drive.TORQUE)
+    assert hw.actuators.wheel_command_scale == 30
+    assert hw.actuators.servo is parse_hardware({"actuators": {"servo_drive": None}}, name="y").actuators.drive
+    for actuators, field, allowed in (
+            ({"wheels": {"drive": "voltage"}}, "actuators.wheels", "wheel_drive"),
+            ({"servo_drive": "current"}, "actuators.servo_drive", "or null"),
+            ({"wheel_command_scale": 0.0}, "actuators.wheel_command_scale", "(0, 1000]"),
+            ({"servo_command_scale": -2}, "actuators.servo_command_scale", "(0, 1000]"),
+            ({"servo_command_scale": "big"}, "actuators.servo_command_scale", "a finite number")):
+        with pytest.raises(ConfigError) as err:
+            parse_hardware({"extends": "paper", "actuators": actuators}, name="x")
+        assert err.value.field == field and allowed in str(err.value), str(err.value)

@@ -19,7 +19,9 @@ USAGE = """mm study FILE [--out DIR] [--workers N] [--address ADDR [--resource N
        mm study engines DIR SAMPLE [--controller C]
        mm study report DIR
        mm study compare DIR OTHER_DIR
-       mm study fit DIR [--trials N] [--batch B] [--seed S] [--workers N] [--address ADDR [--resource NAME=AMOUNT]]"""
+       mm study fit DIR [--trials N] [--batch B] [--seed S] [--workers N] [--address ADDR [--resource NAME=AMOUNT]]
+       mm study calibrate FAMILY --out DIR [--evaluations N] [--population P] [--seed S] [--no-confirm]
+                                 [--workers N] [--address ADDR [--resource NAME=AMOUNT]]"""
 
 
 def _ray_options(p: argparse.ArgumentParser) -> None:
@@ -55,6 +57,16 @@ def _parser(command: str) -> argparse.ArgumentParser:
         p.add_argument("--batch", type=int, default=None, help="trials per batch (default: the workers)")
         p.add_argument("--seed", type=int, default=0, help="seed of the TPE sampler (default: 0)")
         _ray_options(p)
+    elif command == "calibrate":
+        p.add_argument("family", type=Path, help="a study file whose vary holds the family's bounded ranges and "
+                                                 "choices (e.g. mm_bringup/config/calibration/*.yaml)")
+        p.add_argument("--out", type=Path, required=True, help="calibration folder (must not exist)")
+        p.add_argument("--evaluations", type=int, default=2000, help="runs of the proposed law, at least "
+                                                                     "(default: 2000)")
+        p.add_argument("--population", type=int, default=32, help="CMA-ES population per generation (default: 32)")
+        p.add_argument("--seed", type=int, default=0, help="seed of CMA-ES (default: 0)")
+        p.add_argument("--no-confirm", action="store_true", help="skip the best point's PyBullet runs")
+        _ray_options(p)
     elif command == "compare":
         p.add_argument("dir", type=Path, help="a finished study folder")
         p.add_argument("other", type=Path, help="a finished study folder of the same samples (e.g. on another plant)")
@@ -65,7 +77,8 @@ def _parser(command: str) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str]) -> int:
     argv = list(argv)
-    command = argv[0] if argv and argv[0] in ("resume", "rerun", "engines", "report", "compare", "fit") else "run"
+    command = argv[0] if argv and argv[0] in ("resume", "rerun", "engines", "report", "compare", "fit",
+                                                   "calibrate") else "run"
     if command != "run":
         argv = argv[1:]
     if argv[:1] in (["-h"], ["--help"]) and command == "run":
@@ -75,7 +88,7 @@ def main(argv: Sequence[str]) -> int:
     args = _parser(command).parse_args(argv)
     try:
         return {"run": _run, "resume": _resume, "rerun": _rerun, "engines": _engines, "report": _report,
-                "compare": _compare, "fit": _fit}[command](args)
+                "compare": _compare, "fit": _fit, "calibrate": _calibrate}[command](args)
     except ConfigError as exc:
         print(f"mm study: configuration error: {exc}", file=sys.stderr)
         return 2
@@ -151,6 +164,23 @@ def _fit(args: argparse.Namespace) -> int:
         raise ConfigError("--batch", args.batch, "an integer >= 1")
     return main_fit(args.dir, trials=args.trials, batch=batch, seed=args.seed, workers=args.workers,
                     address=args.address, resources=resources(args.resource))
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from mm_bringup.study.calibrate import calibrate  # noqa: PLC0415
+
+    _check_workers(args)
+    if not 1 <= args.evaluations <= 1_000_000:
+        raise ConfigError("--evaluations", args.evaluations, "an integer in [1, 1000000]")
+    if not 2 <= args.population <= 4096:
+        raise ConfigError("--population", args.population, "an integer in [2, 4096]")
+    calibrate(args.family, args.out, evaluations=args.evaluations, population=args.population, seed=args.seed,
+              workers=args.workers, address=args.address, resources=resources(args.resource),
+              confirm=not args.no_confirm,
+              log=lambda line: print(line, file=sys.stderr, flush=True))
+    print((args.out / "calibration.md").read_text(encoding="utf-8"))
+    print(f"wrote {args.out}/ (calibration.md, calibration.json, evaluations.jsonl)")
+    return 0
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -24,6 +24,8 @@ def _frozen(d: Distribution) -> Any:
     a = d.args
     if d.kind == "uniform":
         return stats.uniform(loc=a[0], scale=a[1] - a[0])
+    if d.kind == "loguniform":
+        return stats.loguniform(a[0], a[1])
     if d.kind == "normal":
         return stats.norm(loc=a[0], scale=a[1])
     if d.kind == "lognormal":

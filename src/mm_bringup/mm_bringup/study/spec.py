@@ -25,6 +25,7 @@ SAMPLERS = ("random", "lhs", "grid")
 #: Distribution name -> the parameters it takes (docs/studies.md gives their meaning).
 DISTRIBUTIONS: dict[str, str] = {
     "uniform": "[low, high]",
+    "loguniform": "[low, high] with 0 < low (uniform in the logarithm)",
     "normal": "[mean, std]",
     "lognormal": "[median, sigma of the log]",
     "truncnormal": "[mean, std, low, high]",
@@ -193,13 +194,15 @@ def _distribution(key: str, entry: object, source: str) -> Distribution:
     if points is not None:
         points = int(_number(points, f"{where}.points", source, integer=True, low=1, high=10_000))
     w = f"{where}.{kind}"
-    if kind in ("uniform", "normal", "lognormal", "truncnormal"):
-        n = {"uniform": 2, "normal": 2, "lognormal": 2, "truncnormal": 4}[kind]
+    if kind in ("uniform", "loguniform", "normal", "lognormal", "truncnormal"):
+        n = {"uniform": 2, "loguniform": 2, "normal": 2, "lognormal": 2, "truncnormal": 4}[kind]
         if len(args) != n:
             raise ConfigError(w, args, DISTRIBUTIONS[kind], source=source)
         a = [_number(v, w, source) for v in args]
         if kind == "uniform" and not a[0] < a[1]:
             raise ConfigError(w, args, "[low, high] with low < high", source=source)
+        if kind == "loguniform" and not 0.0 < a[0] < a[1]:
+            raise ConfigError(w, args, "[low, high] with 0 < low < high", source=source)
         if kind in ("normal", "truncnormal") and a[1] <= 0.0:
             raise ConfigError(w, args, f"{DISTRIBUTIONS[kind]} with std > 0", source=source)
         if kind == "lognormal" and (a[0] <= 0.0 or a[1] <= 0.0):

@@ -70,7 +70,7 @@ class Bridge(Node):
         self.hw: HardwareConfig = replace(hw, robot=declare_robot(self, ROBOT, hw.robot))
         warning = control_rate_warning(cfg.control_rate_hz, self.hw.robot, armature=self.hw.actuators.armature,
                                        K_dr=cfg.K_dr,
-                                       voltage_drive=self.hw.actuators.drive is Drive.VOLTAGE)
+                                       voltage_drive=self.hw.actuators.servo is Drive.VOLTAGE)
         if warning:
             self.get_logger().warning(warning)
         self.sim = Simulator(make_plant(cfg.plant, self.hw, physics_dt=cfg.physics_dt), self.hw,

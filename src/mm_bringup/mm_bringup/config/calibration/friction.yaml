@@ -1,0 +1,18 @@
+# Hypothesis family "friction": the servos' and wheel motors' friction and reflected inertia and the
+# ATmega32's velocity filter, over the paper preset's plausible ranges (mm_sim/presets/paper.yaml, ranges:,
+# each with its source); torque drive, command scale 1, the paper's initial arm error, 125 Hz.
+# `mm study calibrate` searches it (CMA-ES); `mm study` draws it as a box.
+name: friction
+seed: 31
+samples: 100
+sampler: lhs
+base: {trajectory: paper, hardware: paper, plant: model}
+controllers: [decentralized, computed_torque]
+vary:
+  robot.servo_coulomb: {uniform: [0.05, 0.25]}
+  robot.servo_viscous: {uniform: [0.0, 0.1]}
+  robot.servo_armature: {uniform: [4.0e-3, 1.2e-2]}
+  robot.wheel_coulomb: {uniform: [0.0, 0.05]}
+  robot.wheel_viscous: {uniform: [0.0, 0.01]}
+  robot.wheel_armature: {uniform: [2.5e-4, 1.0e-3]}
+  hardware.sensors.velocity_filter_tau_s: {uniform: [0.0, 0.02]}
