@@ -279,3 +279,35 @@ def test_a_study_folder_moved_elsewhere_is_rerun_and_reported_from_itself(tmp_pa
     done = mm_study("rerun", str(moved), "0", cwd=moved.parent, timeout=300)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert "equals the study's row" in done.stdout
+
+
+def test_a_calibration_searches_its_family_on_the_batched_engine_and_confirms_the_best_on_pybullet(
+        tmp_path: Path) -> None:
+    """`mm study calibrate` on a two-value family (0.1 s runs): the evaluations, the best point as a hardware file
+    `mm run` takes, the held-out baseline with both gain sets, and the best point again on PyBullet."""
+    from mm_sim.config import Drive, load_hardware_file
+
+    family = write_study(tmp_path / "family.yaml", samples=2, sampler="lhs",
+                         base={"trajectory": "paper", "hardware": "paper", "plant": "model", "duration": 0.1},
+                         vary={"hardware.actuators.wheel_command_scale": {"loguniform": [0.5, 2.0]},
+                               "hardware.actuators.servo_drive": {"choice": ["torque", "voltage"]}})
+    out = tmp_path / "cal"
+    done = mm_study("calibrate", str(family), "--out", str(out), "--evaluations", "6", "--population", "3",
+                    "--workers", "2")
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = (out / "evaluations.jsonl").read_text().splitlines()
+    assert len(lines) == 6
+    result = json.loads((out / "calibration.json").read_text())
+    best = result["best"]
+    assert best["score"] == min(json.loads(line)["score"] for line in lines)
+    hw = load_hardware_file(out / "best_hardware.yaml")
+    assert hw.actuators.wheel_command_scale == best["values"]["hardware.actuators.wheel_command_scale"]
+    assert hw.actuators.servo is Drive(best["values"]["hardware.actuators.servo_drive"])
+    held = result["model"]["held_out"]
+    assert set(held) == {"paper gains", "well-damped gains (not the paper's)"}
+    assert held["paper gains"] != held["well-damped gains (not the paper's)"]
+    assert len(result["pybullet"]["twelve"]) == 12 and not result["pybullet"]["decentralized"]["diverged"]
+    assert f"--hardware {out / 'best_hardware.yaml'}" in result["mm_run"]
+    assert "| decentralized | x_m |" in done.stdout
+    again = mm_study("calibrate", str(family), "--out", str(out))
+    assert again.returncode == 2 and "does not exist yet" in again.stderr
