@@ -54,13 +54,13 @@ contact:
 ranges:
   robot.servo_armature:
     range: [4.0e-3, 1.2e-2]
-    source: "low: MX-64 rotor about 1e-7 kg m^2 times its 200:1 gear squared (ROBOTIS MX-64 e-manual); high: whole-gear-train identifications of MX-64 joints up to about 1.2e-2 (mujoco_menagerie dynamixel_2r, system-identified: 5e-3)"
+    source: "low: MX-64 rotor about 1e-7 kg m^2 times its 200:1 gear squared (ROBOTIS MX-64 e-manual); high: the whole-gear-train armature of Rhoban BAM's MX-64 identification, about 1.2e-2 (arXiv 2410.08650); mujoco_menagerie's system-identified dynamixel_2r uses 5e-3"
   robot.servo_coulomb:
     range: [0.05, 0.25]
-    source: "identified Dynamixel joint friction: frictionloss 0.1 N m for MX-64/MX-106 (mujoco_menagerie dynamixel_2r), static friction 0.212 N m for MX-106 (Rhoban BAM, arXiv 2410.08650)"
+    source: "identified Dynamixel joint friction: frictionloss 0.1 N m for MX-64/MX-106 (mujoco_menagerie dynamixel_2r); static friction 0.212 N m for the MX-106 in Rhoban BAM's repository notes (not in its paper, arXiv 2410.08650)"
   robot.servo_viscous:
     range: [0.0, 0.1]
-    source: "published MX-64 fits carry viscous loss in the back-EMF term k_t^2 / R = 1.463^2 / 2.1 = 1.0 N m s/rad (ROBOTIS: 1.463 N m/A; BAM: R = 2.1 ohm), none beside it; the mechanical share is bounded at a tenth of that"
+    source: "Rhoban BAM's MX-64 friction models carry a viscous term beside the back-EMF one, k_t^2 / R = 1.463^2 / 2.1 = 1.0 N m s/rad (ROBOTIS: 1.463 N m/A; BAM: R = 2.1 ohm); the range bounds the mechanical term at a tenth of the back-EMF one, an argument, not BAM's fitted value"
   robot.wheel_coulomb:
     range: [0.0, 0.05]
     source: "no data sheet gives it; a small spur gearmotor draws about 5-10 % of its stall current at no load (e.g. Pololu 37D gearmotors, 0.2 A of 5.5 A), i.e. at most 0.05 N m of the 0.5 N m stall torque"
