@@ -7,7 +7,9 @@ K_dv,11 (v_des - v) = F_v, and eq. 17 gives v_des - v_r = k_x x~ (x~ the longitu
     x~ = F_v / (K_dv,11 k_x),   F_v = (2 / r) (tau_c + b v_r / r)
 
 for a Coulomb torque tau_c [N m] and a viscous coefficient b [N m s/rad] at each wheel (both wheels turn at
-v_r / r). The paper's wheels always roll forward on its trajectory, so this lag is present through the run.
+v_r / r), plus rolling resistance c_rr m g on a robot of mass m. The paper's wheels always roll forward on its
+trajectory, so this lag is present through the run. A command scale s (the hardware's factor between the law's
+torque and the driver's) multiplies K_dv: x~ = F_v / (s K_dv,11 k_x); likewise K_dr for the arm.
 
 Arm (eq. 32, a joint moving at a constant rate q_dot, the sign of its friction fixed). The law's feedback is
 -K_dr r with r = e_dot + K e (eq. 22): in steady motion e_dot = 0 and K_dr,i K_i e_i balances the friction,
@@ -37,15 +39,22 @@ def wheel_force(tau_c: float, b: float, v_r: float, r: float) -> float:
     return 2.0 / r * (tau_c + b * v_r / r)
 
 
-def platform_lag(F_v: float, platform: PlatformGains, kinematic: KinematicGains) -> float:
-    """x~ [m]: the steady longitudinal error eq. 17 and 25 leave against the resisting force `F_v` [N]."""
-    return F_v / (float(platform.K_dv[0][0]) * kinematic.kx)
+def rolling_force(c_rr: float, mass: float, g: float = 9.81) -> float:
+    """F_v [N]: rolling resistance c_rr m g of a robot of `mass` [kg] with the coefficient `c_rr` (dimensionless)."""
+    return float(c_rr) * float(mass) * float(g)
 
 
-def arm_lag(tau: Sequence[float], arm: ArmGains) -> tuple[float, ...]:
+def platform_lag(F_v: float, platform: PlatformGains, kinematic: KinematicGains, command_scale: float = 1.0
+                 ) -> float:
+    """x~ [m]: the steady longitudinal error eq. 17 and 25 leave against the resisting force `F_v` [N], the wheels'
+    torque commands multiplied by `command_scale` on their way to the motors."""
+    return F_v / (command_scale * float(platform.K_dv[0][0]) * kinematic.kx)
+
+
+def arm_lag(tau: Sequence[float], arm: ArmGains, command_scale: float = 1.0) -> tuple[float, ...]:
     """e [rad] per joint: the steady error of eq. 32 against the friction torques `tau` [N m] of joints
-    moving at a constant rate (K and K_dr diagonal)."""
-    return tuple(float(t) / (float(arm.K_dr[i][i]) * float(arm.K[i][i])) for i, t in enumerate(tau))
+    moving at a constant rate (K and K_dr diagonal), the commands multiplied by `command_scale`."""
+    return tuple(float(t) / (command_scale * float(arm.K_dr[i][i]) * float(arm.K[i][i])) for i, t in enumerate(tau))
 
 
 def largest_friction(error_x: float, platform: PlatformGains, kinematic: KinematicGains, *,

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from mm_control.bounds import arm_lag, largest_friction, platform_lag, wheel_force
+from mm_control.bounds import arm_lag, largest_friction, platform_lag, rolling_force, wheel_force
 from mm_control.gains import load_gains
 
 
@@ -31,3 +31,12 @@ def test_an_error_that_is_not_a_finite_non_negative_length_is_named(bad: float) 
         largest_friction(bad, g.platform, g.kinematic)
     with pytest.raises(ValueError, match="arm_errors need the arm's gains"):
         largest_friction(0.01, g.platform, g.kinematic, arm_errors=[0.01])
+
+
+def test_a_command_scale_divides_each_lag_and_rolling_resistance_adds_its_weight() -> None:
+    g = load_gains()
+    F = wheel_force(0.02, 0.002, 0.075, 0.05) + rolling_force(0.01, 3.5)
+    assert rolling_force(0.01, 3.5) == pytest.approx(0.01 * 3.5 * 9.81)
+    assert platform_lag(F, g.platform, g.kinematic, 16.0) == pytest.approx(platform_lag(F, g.platform, g.kinematic)
+                                                                            / 16.0)
+    assert arm_lag((0.09,) * 3, g.arm, 4.0) == pytest.approx([e / 4.0 for e in arm_lag((0.09,) * 3, g.arm)])
