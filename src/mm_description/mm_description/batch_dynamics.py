@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_description.batch_kernels import mat_vec
+from mm_description.batch_kernels import cholesky_solve, mat_vec
 from mm_description.dynamics import M_R, N_NU, V_DIM, Model
 from mm_description.params import PAPER
 from mm_description.topics import ARM_JOINTS, WHEEL_JOINTS
@@ -129,43 +129,14 @@ def layout() -> Layout:
 
 
 def solve_spd(A: Array, b: Array) -> Array:
-    """x with A x = b for symmetric positive definite A (n, n, N) and b (n, N), batch axis last, by Cholesky.
+    """x with A x = b for symmetric positive definite A (n, n, N) and b (n, N), batch axis last, by Cholesky
+    (:func:`mm_description.batch_kernels.cholesky_solve`).
 
     Hand-written over the batch axis: numpy's batched solve calls LAPACK once per 5x5 system (a few microseconds
-    each, and one singular sample raises for the whole batch); this is a few dozen array operations for all of
-    them, and a sample whose matrix is not positive definite gets NaN alone.
+    each, and one singular sample raises for the whole batch); here a sample whose matrix is not positive
+    definite gets NaN alone.
     """
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return _cholesky_solve(A, b)
-
-
-def _cholesky_solve(A: Array, b: Array) -> Array:
-    n = A.shape[0]
-    L: list[list[Array]] = [[np.empty(0)] * n for _ in range(n)]
-    for j in range(n):
-        d = A[j, j]
-        for k in range(j):
-            d = d - L[j][k] * L[j][k]
-        L[j][j] = np.sqrt(d)
-        inv = 1.0 / L[j][j]
-        for i in range(j + 1, n):
-            e = A[i, j]
-            for k in range(j):
-                e = e - L[i][k] * L[j][k]
-            L[i][j] = e * inv
-    y: list[Array] = []
-    for i in range(n):
-        e = b[i]
-        for k in range(i):
-            e = e - L[i][k] * y[k]
-        y.append(e / L[i][i])
-    x: list[Array] = [np.empty(0)] * n
-    for i in reversed(range(n)):
-        e = y[i]
-        for k in range(i + 1, n):
-            e = e - L[k][i] * x[k]
-        x[i] = e / L[i][i]
-    return np.array(x)
+    return cholesky_solve(A, b)
 
 
 #: A parameter the closed form has at 0 may be this much of its body's scale (Pinocchio's merge of the fixed

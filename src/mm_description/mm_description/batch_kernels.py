@@ -5,9 +5,10 @@ operands' shapes and strides: a sample's result then changes in its last bits wi
 a study's table with the number of workers. Here every sum runs over its terms in index order for each sample
 alone, so a sample gives the same bits in a batch of 1 or of 1,000 (src/mm_bringup/test/test_study_batch.py).
 
-:func:`contract`, the closed form's inner product (mm_description.closed_form), is compiled with numba on first use
-when it is importable (``MM_NUMBA=0`` turns it off); the numpy fallback adds the same products in the same order, so
-both give the same numbers (src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five
+:func:`contract`, the closed form's inner product (mm_description.closed_form), and :func:`cholesky_solve`, the
+forward dynamics' 5x5 solve, are compiled with numba on first use when it is importable (``MM_NUMBA=0`` turns it
+off); each numpy fallback does the same operations in the same order, so both give the same numbers
+(src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five
 terms per entry: numpy, whose per-call cost at that size is below a compiled call's.
 """
 
@@ -42,18 +43,30 @@ def _contract_loops(W: Array, X: Array, out: Array) -> None:
                 out[k, n] = out[k, n] + W[k, p, n] * X[p, n]
 
 
-@lru_cache(maxsize=1)
-def compiled_contract() -> Callable[[Array, Array, Array], None] | None:
-    """The compiled kernel (numba's, built on first use: the node processes, which never contract, do not load
-    numba), or None when numba is not importable or ``MM_NUMBA=0``."""
+def _compiled(body: Callable[..., None]) -> Callable[..., None] | None:
+    """`body` compiled by numba (loaded on first use: the node processes, which never call a kernel, do not load
+    it), or None when numba is not importable or ``MM_NUMBA=0``."""
     if os.environ.get("MM_NUMBA", "1") == "0":
         return None
     try:
         import numba  # noqa: PLC0415
     except ImportError:
         return None
-    # No fastmath: no reassociation and no fused multiply-add, so the compiled sum is the numpy one, bit for bit.
-    return numba.njit(cache=True, nogil=True)(_contract_loops)
+    # No fastmath: no reassociation and no fused multiply-add, so the compiled arithmetic is numpy's, bit for bit;
+    # the numpy error model: a division by zero gives inf or NaN, as numpy's does, instead of raising.
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(body)
+
+
+@lru_cache(maxsize=1)
+def compiled_contract() -> Callable[[Array, Array, Array], None] | None:
+    """The compiled contraction kernel, or None (:func:`_compiled`)."""
+    return _compiled(_contract_loops)
+
+
+@lru_cache(maxsize=1)
+def compiled_cholesky() -> Callable[[Array, Array, Array], None] | None:
+    """The compiled Cholesky kernel, or None (:func:`_compiled`)."""
+    return _compiled(_cholesky_loops)
 
 
 def contract(W: Array, X: Array) -> Array:
@@ -80,3 +93,73 @@ def mat_vec(A: Array, x: Array) -> Array:
     for j in range(1, x.shape[1]):
         out = out + A[..., j] * x[:, j, None]
     return out
+
+
+def _cholesky_numpy(A: Array, b: Array) -> Array:
+    n = A.shape[0]
+    L: list[list[Array]] = [[np.empty(0)] * n for _ in range(n)]
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d = d - L[j][k] * L[j][k]
+        L[j][j] = np.sqrt(d)
+        inv = 1.0 / L[j][j]
+        for i in range(j + 1, n):
+            e = A[i, j]
+            for k in range(j):
+                e = e - L[i][k] * L[j][k]
+            L[i][j] = e * inv
+    y: list[Array] = []
+    for i in range(n):
+        e = b[i]
+        for k in range(i):
+            e = e - L[i][k] * y[k]
+        y.append(e / L[i][i])
+    x: list[Array] = [np.empty(0)] * n
+    for i in reversed(range(n)):
+        e = y[i]
+        for k in range(i + 1, n):
+            e = e - L[k][i] * x[k]
+        x[i] = e / L[i][i]
+    return np.array(x)
+
+
+def _cholesky_loops(A: Array, b: Array, x: Array) -> None:
+    """The compiled kernel's body: :func:`_cholesky_numpy`'s operations, in its order, one sample at a time."""
+    n, N = b.shape
+    L = np.empty((n, n))
+    y = np.empty(n)
+    for s in range(N):
+        for j in range(n):
+            d = A[j, j, s]
+            for k in range(j):
+                d = d - L[j, k] * L[j, k]
+            L[j, j] = np.sqrt(d)
+            inv = 1.0 / L[j, j]
+            for i in range(j + 1, n):
+                e = A[i, j, s]
+                for k in range(j):
+                    e = e - L[i, k] * L[j, k]
+                L[i, j] = e * inv
+        for i in range(n):
+            e = b[i, s]
+            for k in range(i):
+                e = e - L[i, k] * y[k]
+            y[i] = e / L[i, i]
+        for i in range(n - 1, -1, -1):
+            e = y[i]
+            for k in range(i + 1, n):
+                e = e - L[k, i] * x[k, s]
+            x[i, s] = e / L[i, i]
+
+
+def cholesky_solve(A: Array, b: Array) -> Array:
+    """x (n, N) with A x = b for symmetric positive definite A (n, n, N) and b (n, N), batch axis last, by Cholesky
+    (the lower triangle of A is read); a sample whose A is not positive definite gets NaN alone."""
+    kernel = compiled_cholesky()
+    if kernel is None:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return _cholesky_numpy(A, b)
+    x = np.empty(b.shape)
+    kernel(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(b, dtype=float), x)
+    return x

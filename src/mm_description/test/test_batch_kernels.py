@@ -48,3 +48,31 @@ def test_a_samples_sum_is_the_same_alone_and_in_any_batch(op: str) -> None:
 def test_a_contraction_of_the_wrong_shapes_names_them() -> None:
     with pytest.raises(ValueError, match=r"W \(K, P, N\) and X \(P, N\); got \(2, 3, 4\) and \(3, 5\)"):
         bk.contract(np.zeros((2, 3, 4)), np.zeros((3, 5)))
+
+
+def _spd(rng: np.random.Generator, n: int, N: int) -> np.ndarray:
+    """N symmetric positive definite matrices (n, n, N) of very different scales."""
+    B = rng.standard_normal((N, n, n)) * 10.0 ** rng.integers(-3, 3, size=(N, 1, 1))
+    return np.moveaxis(B @ np.swapaxes(B, 1, 2) + 1e-3 * np.eye(n), 0, -1).copy()
+
+
+@pytest.mark.skipif(bk.compiled_cholesky() is None, reason="numba is not importable (or MM_NUMBA=0)")
+@pytest.mark.parametrize("n,N", [(5, 1), (5, 256), (3, 17)])
+def test_the_compiled_cholesky_solve_is_the_numpy_one_bit_for_bit(n: int, N: int) -> None:
+    rng = np.random.default_rng(n * N)
+    A, b = _spd(rng, n, N), rng.standard_normal((n, N))
+    compiled = bk.cholesky_solve(A, b)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fallback = bk._cholesky_numpy(A, b)
+    assert compiled.tobytes() == fallback.tobytes()
+    np.testing.assert_allclose(np.einsum("ijn,jn->in", A, compiled), b, rtol=1e-8, atol=1e-8)
+
+
+def test_a_matrix_that_is_not_positive_definite_gives_nan_for_its_sample_alone() -> None:
+    rng = np.random.default_rng(3)
+    A, b = _spd(rng, 5, 4), rng.standard_normal((5, 4))
+    A[:, :, 2] = -np.eye(5)
+    x = bk.cholesky_solve(A, b)
+    assert np.isnan(x[:, 2]).all() and np.isfinite(np.delete(x, 2, axis=1)).all()
+    alone = np.concatenate([bk.cholesky_solve(A[:, :, [s]], b[:, [s]]) for s in range(4)], axis=1)
+    assert np.array_equal(x, alone, equal_nan=True)
