@@ -311,3 +311,6 @@ def test_a_calibration_searches_its_family_on_the_batched_engine_and_confirms_th
     assert "| decentralized | x_m |" in done.stdout
     again = mm_study("calibrate", str(family), "--out", str(out))
     assert again.returncode == 2 and "does not exist yet" in again.stderr
+    table = mm_study("selection", str(out))
+    assert table.returncode == 0 and f"| tiny | 2 | 6 | {best['score']:.3g} |" in table.stdout, table.stdout
+    assert mm_study("selection", str(tmp_path)).returncode == 2

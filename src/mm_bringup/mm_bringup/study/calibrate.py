@@ -282,3 +282,21 @@ def report_lines(result: Mapping[str, Any], space: Sequence[Axis]) -> list[str]:
         lines.append(f"- {name}: {cells}{' (diverged: ' + row['reason'] + ')' if row['diverged'] else ''}")
     lines += ["", f"As the graph: `{result['mm_run']}`"]
     return lines
+
+
+def selection_lines(results: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The model-selection table of several calibrations (their calibration.json): per family its best score, how
+    many of the 12 Table II-III numbers it reproduces within 25 % on each plant (the baseline held out, with the
+    paper's gains and with the well-damped set), and which."""
+    baseline = paper_law("baseline")
+    lines = ["| family | values | evaluations | best score | reproduced, exact model (of 12) | reproduced, PyBullet | "
+             f"held-out {baseline}, well-damped gains (of 6) | which (exact model) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        damped = r["model"]["held_out"]["well-damped gains (not the paper's)"]
+        damped_ok = sum(t["reproduced"] for t in twelve(r["model"]["decentralized"], damped)[6:])
+        which = ", ".join(f"{t['law']} {t['figure']}" for t in r["twelve"] if t["reproduced"]) or "none"
+        bullet = (f"{sum(t['reproduced'] for t in r['pybullet']['twelve'])}" if "pybullet" in r else "not run")
+        lines.append(f"| {r['family']} | {len(r['best']['values'])} | {r['evaluations']} | {r['best']['score']:.3g} | "
+                     f"{sum(t['reproduced'] for t in r['twelve'])} | {bullet} | {damped_ok} | {which} |")
+    return lines

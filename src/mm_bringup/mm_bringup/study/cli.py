@@ -21,7 +21,8 @@ USAGE = """mm study FILE [--out DIR] [--workers N] [--address ADDR [--resource N
        mm study compare DIR OTHER_DIR
        mm study fit DIR [--trials N] [--batch B] [--seed S] [--workers N] [--address ADDR [--resource NAME=AMOUNT]]
        mm study calibrate FAMILY --out DIR [--evaluations N] [--population P] [--seed S] [--no-confirm]
-                                 [--workers N] [--address ADDR [--resource NAME=AMOUNT]]"""
+                                 [--workers N] [--address ADDR [--resource NAME=AMOUNT]]
+       mm study selection CALIBRATION_DIR ..."""
 
 
 def _ray_options(p: argparse.ArgumentParser) -> None:
@@ -67,6 +68,8 @@ def _parser(command: str) -> argparse.ArgumentParser:
         p.add_argument("--seed", type=int, default=0, help="seed of CMA-ES (default: 0)")
         p.add_argument("--no-confirm", action="store_true", help="skip the best point's PyBullet runs")
         _ray_options(p)
+    elif command == "selection":
+        p.add_argument("dirs", type=Path, nargs="+", help="finished calibration folders (mm study calibrate --out)")
     elif command == "compare":
         p.add_argument("dir", type=Path, help="a finished study folder")
         p.add_argument("other", type=Path, help="a finished study folder of the same samples (e.g. on another plant)")
@@ -78,7 +81,7 @@ def _parser(command: str) -> argparse.ArgumentParser:
 def main(argv: Sequence[str]) -> int:
     argv = list(argv)
     command = argv[0] if argv and argv[0] in ("resume", "rerun", "engines", "report", "compare", "fit",
-                                                   "calibrate") else "run"
+                                                   "calibrate", "selection") else "run"
     if command != "run":
         argv = argv[1:]
     if argv[:1] in (["-h"], ["--help"]) and command == "run":
@@ -88,7 +91,8 @@ def main(argv: Sequence[str]) -> int:
     args = _parser(command).parse_args(argv)
     try:
         return {"run": _run, "resume": _resume, "rerun": _rerun, "engines": _engines, "report": _report,
-                "compare": _compare, "fit": _fit, "calibrate": _calibrate}[command](args)
+                "compare": _compare, "fit": _fit, "calibrate": _calibrate,
+                "selection": _selection}[command](args)
     except ConfigError as exc:
         print(f"mm study: configuration error: {exc}", file=sys.stderr)
         return 2
@@ -180,6 +184,19 @@ def _calibrate(args: argparse.Namespace) -> int:
               log=lambda line: print(line, file=sys.stderr, flush=True))
     print((args.out / "calibration.md").read_text(encoding="utf-8"))
     print(f"wrote {args.out}/ (calibration.md, calibration.json, evaluations.jsonl)")
+    return 0
+
+
+def _selection(args: argparse.Namespace) -> int:
+    from mm_bringup.study.calibrate import selection_lines  # noqa: PLC0415
+
+    results = []
+    for folder in args.dirs:
+        path = folder / "calibration.json"
+        if not path.is_file():
+            raise ConfigError("CALIBRATION_DIR", str(folder), "a finished calibration folder (with calibration.json)")
+        results.append(json.loads(path.read_text(encoding="utf-8")))
+    print("\n".join(selection_lines(results)))
     return 0
 
 
