@@ -20,6 +20,15 @@ from mm_sim.config import ActuatorConfig, Drive
 
 N_WHEELS, N_SERVOS = 2, 3
 N_ACTUATORS = N_WHEELS + N_SERVOS
+#: Gravity [m/s^2], the robot model's.
+GRAVITY = 9.81
+
+
+def rolling_torque(params: RobotParams, c_rr: float) -> float:
+    """The rolling resistance c_rr m g of the whole robot (m_v, the arm, the payload) as a torque at each of the two
+    driven wheels [N m]: c_rr m g r / 2."""
+    mass = params.m_v + params.m1 + params.m2 + params.m3 + params.payload_mass
+    return float(c_rr) * mass * GRAVITY * params.r / 2.0
 
 
 class Actuators:
@@ -42,7 +51,9 @@ class Actuators:
         self.stall = per_actuator(params.wheel_torque_limit, params.servo_torque_limit)  # T_s [N m]
         self.omega_0 = per_actuator(params.wheel_speed_limit, params.servo_speed_limit)  # no-load speed [rad/s]
         self.viscous = per_actuator(params.wheel_viscous, params.servo_viscous, config.viscous)  # b [N m s/rad]
-        self.coulomb = per_actuator(params.wheel_coulomb, params.servo_coulomb, config.coulomb)  # tau_c [N m]
+        rolling = rolling_torque(params, config.rolling_resistance)  # at each wheel [N m]
+        self.coulomb = tuple(c + r for c, r in zip(  # tau_c [N m]: Coulomb friction, and rolling resistance
+            per_actuator(params.wheel_coulomb, params.servo_coulomb, config.coulomb), per_actuator(rolling, 0.0)))
         #: Per actuator: driven by voltage (PWM) rather than torque (Drive, per group).
         self.voltage = tuple(bool(v) for v in per_actuator(float(config.wheel is Drive.VOLTAGE),
                                                             float(config.servo is Drive.VOLTAGE)))
@@ -54,7 +65,7 @@ class Actuators:
         self._saturate = bool(config.torque_saturation or config.speed_saturation)
         self._speed_saturation = bool(config.speed_saturation)
         self._viscous = bool(config.viscous)
-        self._coulomb = bool(config.coulomb)
+        self._coulomb = bool(config.coulomb) or rolling > 0.0
         self._inv_scale = 1.0 / config.coulomb_velocity_scale
         self.saturations = 0
 

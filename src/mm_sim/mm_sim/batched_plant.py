@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from mm_description.batch_dynamics import BatchModel
 from mm_description.dynamics import Model
 from mm_description.params import RobotParams
-from mm_sim.actuators import N_ACTUATORS, N_SERVOS, N_WHEELS
+from mm_sim.actuators import N_ACTUATORS, N_SERVOS, N_WHEELS, rolling_torque
 from mm_sim.config import ActuatorConfig, Drive
 from mm_sim.plant import substeps
 
@@ -45,7 +45,8 @@ class BatchActuators:
         self.viscous = np.where(viscous, _per_actuator([p.wheel_viscous for p in params],
                                                        [p.servo_viscous for p in params]), 0.0)
         self.coulomb = np.where(coulomb, _per_actuator([p.wheel_coulomb for p in params],
-                                                       [p.servo_coulomb for p in params]), 0.0)
+                                                       [p.servo_coulomb for p in params]), 0.0) + _per_actuator(
+            [rolling_torque(p, c.rolling_resistance) for p, c in zip(params, configs)], [0.0] * len(params))
         self._inv_scale = np.array([1.0 / c.coulomb_velocity_scale for c in configs])[:, None]
         self._voltage = _per_actuator([c.wheel is Drive.VOLTAGE for c in configs],
                                       [c.servo is Drive.VOLTAGE for c in configs]) > 0.5

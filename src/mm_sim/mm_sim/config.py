@@ -97,7 +97,9 @@ class ActuatorConfig:
     groups unless `wheel_drive` (the two wheel motors) or `servo_drive` (the three MX-64T) names another.
     `wheel_command_scale`, `servo_command_scale`: the factor between the controller's torque command and
     the torque the group's driver is asked for (Section 5 turns torques into PWM through a map it does not
-    give; 1: the command is the torque).
+    give; 1: the command is the torque). `rolling_resistance`: the tyres' rolling-resistance coefficient c_rr
+    (dimensionless): the floor resists the platform with c_rr m g (m the whole robot's mass), applied as a
+    Coulomb-like torque c_rr m g r / 2 at each driven wheel, on both plants, whatever `coulomb` says.
     """
 
     armature: bool = True
@@ -111,6 +113,7 @@ class ActuatorConfig:
     servo_drive: Drive | None = None
     wheel_command_scale: float = 1.0
     servo_command_scale: float = 1.0
+    rolling_resistance: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("armature", "viscous", "coulomb", "torque_saturation", "speed_saturation"):
@@ -123,6 +126,7 @@ class ActuatorConfig:
         _check_number("coulomb_velocity_scale", self.coulomb_velocity_scale, lower=0.0, upper=10.0, lower_open=True)
         for name in ("wheel_command_scale", "servo_command_scale"):
             _check_number(name, getattr(self, name), lower=0.0, upper=MAX_COMMAND_SCALE, lower_open=True)
+        _check_number("rolling_resistance", self.rolling_resistance, lower=0.0, upper=0.1)
 
     @property
     def wheel(self) -> Drive:

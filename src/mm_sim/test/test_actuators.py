@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mm_description.params import PAPER
 from mm_sim.actuators import Actuators
@@ -146,3 +147,26 @@ def test_a_hardware_file_sets_each_group_and_refuses_what_it_cannot_be() -> None
         with pytest.raises(ConfigError) as err:
             parse_hardware({"extends": "paper", "actuators": actuators}, name="x")
         assert err.value.field == field and allowed in str(err.value), str(err.value)
+
+
+def test_rolling_resistance_resists_the_wheels_with_the_robot_s_weight_whatever_the_coulomb_switch() -> None:
+    """c_rr m g at the floor is c_rr m g r / 2 at each driven wheel: the robot of Table I, 3.2 kg, c_rr = 0.01."""
+    from mm_sim.actuators import rolling_torque
+
+    assert rolling_torque(PAPER, 0.01) == pytest.approx(0.01 * 3.2 * 9.81 * 0.05 / 2.0)
+    act = Actuators(PAPER, ActuatorConfig(coulomb=False, viscous=False, rolling_resistance=0.01))
+    f = act.friction([5.0, -5.0, 5.0, 5.0, 5.0])  # far past the tanh's 0.05 rad/s: the full torque
+    assert f[0] == pytest.approx(-rolling_torque(PAPER, 0.01)) and f[1] == pytest.approx(rolling_torque(PAPER, 0.01))
+    assert f[2:] == [0.0, 0.0, 0.0]
+    plain = Actuators(PAPER, ActuatorConfig())
+    assert plain.joint_torque([0.1] * 5, [1.0] * 5) == Actuators(
+        PAPER, ActuatorConfig(rolling_resistance=0.0)).joint_torque([0.1] * 5, [1.0] * 5)
+
+
+def test_a_rolling_resistance_outside_its_range_is_named() -> None:
+    from mm_description.errors import ConfigError
+    from mm_sim.config import parse_hardware
+
+    with pytest.raises(ConfigError) as err:
+        parse_hardware({"extends": "paper", "actuators": {"rolling_resistance": 0.5}}, name="x")
+    assert err.value.field == "actuators.rolling_resistance" and "[0, 0.1]" in str(err.value)
