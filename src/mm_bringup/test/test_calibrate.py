@@ -55,11 +55,23 @@ def test_cma_es_finds_a_planted_point_over_ranges_a_log_range_and_a_choice() -> 
     assert top["values"]["hardware.actuators.servo_drive"]["counts"]["voltage"] >= 20
 
 
-def test_the_same_seed_gives_the_same_search() -> None:
+def test_the_same_seed_gives_the_same_search_and_each_generation_is_kept_as_it_is_scored() -> None:
+    import io
+    import json
+
     space = axes(parse_study(FAMILY))
-    a = search(space, planted_objective, evaluations=64, population=16, seed=5)
+    kept = io.StringIO()
+    calls = []
+
+    def objective(points: Sequence[Mapping[str, Any]]) -> list[tuple[float, dict[str, Any]]]:
+        calls.append(len(kept.getvalue().splitlines()))  # what the sink held when this generation began
+        return planted_objective(points)
+
+    a = search(space, objective, evaluations=64, population=16, seed=5, sink=kept)
     b = search(space, planted_objective, evaluations=64, population=16, seed=5)
     assert [e["values"] for e in a] == [e["values"] for e in b]
+    assert calls == [0, 16, 32, 48]
+    assert [json.loads(line) for line in kept.getvalue().splitlines()] == a
 
 
 def test_what_a_calibration_cannot_search_is_refused_by_name() -> None:

@@ -146,12 +146,13 @@ def twelve(decentralized: Mapping[str, Any], baseline: Mapping[str, Any]) -> lis
 
 
 def search(space: Sequence[Axis], objective: Any, *, evaluations: int, population: int, seed: int = 0,
-           log: Any = None) -> list[dict[str, Any]]:
+           log: Any = None, sink: Any = None) -> list[dict[str, Any]]:
     """CMA-ES over `space` until at least `evaluations` points are scored; every evaluation in order.
 
     `objective(points)`: for a generation's list of value mappings, one (score, row) each. A converged run
     (``should_stop``) starts again from the middle of the space with another seed (a restart, numbered in each
-    evaluation)."""
+    evaluation). `sink`: a text file that gets each evaluation as a JSON line as soon as its generation is
+    scored (a stopped calibration keeps what it computed)."""
     evaluated: list[dict[str, Any]] = []
     generation, restart = 0, 0
     opt = optimizer(space, population=population, seed=seed)
@@ -163,6 +164,10 @@ def search(space: Sequence[Axis], objective: Any, *, evaluations: int, populatio
             told.append((x_tell, min(float(value), DIVERGED_SCORE)))
             evaluated.append({"generation": generation, "restart": restart, "values": values, "score": float(value),
                               "row": row})
+            if sink is not None:
+                sink.write(json.dumps(evaluated[-1]) + "\n")
+        if sink is not None:
+            sink.flush()
         opt.tell(told)
         if log is not None:
             log(f"generation {generation}: {len(evaluated)} evaluations, best score "
@@ -199,9 +204,9 @@ def calibrate(family: Path, out: Path, *, evaluations: int, population: int, see
                             shipped=shipped, workers=workers)
             return [(score(r), {k: r[k] for k in targets()} | {"diverged": r["diverged"]}) for r in rows]
 
-        evaluated = search(space, objective, evaluations=evaluations, population=population, seed=seed, log=log)
         with (out / "evaluations.jsonl").open("w", encoding="utf-8") as sink:
-            sink.writelines(json.dumps(e) + "\n" for e in evaluated)
+            evaluated = search(space, objective, evaluations=evaluations, population=population, seed=seed,
+                               log=log, sink=sink)
         best = min(evaluated, key=lambda e: e["score"])
         cfg = sample_config(spec, best["values"], proposed, root=out)
         held = {"paper gains": replace(cfg, controller=baseline),
