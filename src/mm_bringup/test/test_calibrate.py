@@ -92,3 +92,19 @@ def test_the_twelve_numbers_say_which_are_within_a_quarter_of_the_paper() -> Non
     assert len(table) == 12
     assert [t["reproduced"] for t in table] == [True] * 6 + [False] * 6
     assert {t["law"] for t in table[6:]} == {baseline}
+
+
+def test_every_shipped_family_is_a_valid_study_and_a_searchable_space() -> None:
+    from pathlib import Path
+
+    from mm_bringup.study.spec import load_study
+
+    folder = Path(__file__).resolve().parents[1] / "mm_bringup" / "config" / "calibration"
+    families = sorted(p for p in folder.glob("*.yaml") if p.stem != "corners")
+    assert {p.stem for p in families} >= {"command_scale", "drive", "initial_state", "combined", "friction", "radio"}
+    for path in families:
+        spec = load_study(path)
+        assert spec.controllers == ("decentralized", "computed_torque") and spec.base.plant == "model", path
+        assert len(axes(spec)) == len(spec.vary), path
+    corners = load_study(folder / "corners.yaml")
+    assert corners.samples == 5 and all(d.kind == "values" for d in corners.vary)
