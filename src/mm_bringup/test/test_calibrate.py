@@ -92,6 +92,7 @@ def test_the_twelve_numbers_say_which_are_within_a_quarter_of_the_paper() -> Non
     assert len(table) == 12
     assert [t["reproduced"] for t in table] == [True] * 6 + [False] * 6
     assert {t["law"] for t in table[6:]} == {baseline}
+    assert not any(t["reproduced"] for t in twelve({**row, "diverged": True}, far))
 
 
 def test_every_shipped_family_is_a_valid_study_and_a_searchable_space() -> None:

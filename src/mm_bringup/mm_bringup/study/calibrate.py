@@ -134,12 +134,13 @@ def spread(evaluated: Sequence[Mapping[str, Any]], space: Sequence[Axis], share:
 
 
 def twelve(decentralized: Mapping[str, Any], baseline: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """The 12 numbers of Tables II-III (both laws' RMSE), each with the paper's value and whether it is within 25 %."""
+    """The 12 numbers of Tables II-III (both laws' RMSE), each with the paper's value and whether it is within 25 %
+    (never for a run that diverged)."""
     out = []
     for law, row in ((paper_law("proposed"), decentralized), (paper_law("baseline"), baseline)):
         for key, paper in PAPER_RMSE[law].items():
             ours = float(row.get(f"rmse_true.{key}", math.nan))
-            ok = math.isfinite(ours) and abs(ours / paper - 1.0) <= REPRODUCED_WITHIN
+            ok = not row.get("diverged") and math.isfinite(ours) and abs(ours / paper - 1.0) <= REPRODUCED_WITHIN
             out.append({"law": law, "figure": key, "paper": paper, "ours": ours, "ratio": ours / paper,
                         "reproduced": bool(ok)})
     return out
@@ -281,6 +282,14 @@ def report_lines(result: Mapping[str, Any], space: Sequence[Axis]) -> list[str]:
     for name, twelve_ in engines:
         n = sum(t["reproduced"] for t in twelve_)
         lines.append(f"\n{name}: {n} of 12 within {REPRODUCED_WITHIN:.0%} (✓).")
+    runs = [("exact model", "decentralized", result["model"]["decentralized"]),
+            ("exact model", paper_law("baseline"), result["model"]["held_out"]["paper gains"])]
+    if "pybullet" in result:
+        runs += [("PyBullet", "decentralized", result["pybullet"]["decentralized"]),
+                 ("PyBullet", paper_law("baseline"), result["pybullet"]["held_out"])]
+    for engine, law, row in runs:
+        if row["diverged"]:
+            lines.append(f"\n{engine}, {law}: diverged ({row['reason']}); its figures cover the run up to then.")
     lines += ["", "Held out (computed torque at the best point, exact model):", ""]
     for name, row in result["model"]["held_out"].items():
         cells = ", ".join(f"{k} {row[f'rmse_true.{k}']:.3g}" for k in PAPER_RMSE[paper_law("baseline")])
