@@ -1,6 +1,6 @@
 # The paper trajectory with the arm's initial error of the 'combined' calibration's best point (docs/hardware.md);
 # NOT the paper's Fig. 10 reading.
-name: paper
+name: paper_combined_best
 description: 'Paper-like run (Figs. 5-10): 40 s, x 0 to 3 m at 0.075 m/s, y 0 to 0.25
   m, heading up to 0.13 rad; arm q1 30-60 deg, q2 4-77 deg, q3 72-21 deg; initial
   arm error (-8, -8, -15) deg.
