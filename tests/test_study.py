@@ -306,7 +306,7 @@ def test_a_calibration_searches_its_family_on_the_batched_engine_and_confirms_th
     held = result["model"]["held_out"]
     assert set(held) == {"paper gains", "well-damped gains (not the paper's)"}
     assert held["paper gains"] != held["well-damped gains (not the paper's)"]
-    assert len(result["pybullet"]["twelve"]) == 12 and not result["pybullet"]["decentralized"]["diverged"]
+    assert len(result["pybullet"]["twelve"]) == 12 and not result["pybullet"]["proposed"]["diverged"]
     assert f"--hardware {out / 'best_hardware.yaml'}" in result["mm_run"]
     assert "| decentralized | x_m |" in done.stdout
     again = mm_study("calibrate", str(family), "--out", str(out))

@@ -1,4 +1,4 @@
-"""Calibrate one hypothesis family of the paper's hardware to its decentralized experiment by CMA-ES.
+"""Calibrate one hypothesis family of the paper's hardware to its experiment with the proposed law by CMA-ES.
 
 A *family* is a study file: its `base` (hardware, trajectory, plant, rate) and its `vary` (the family's values,
 each a bounded distribution or a choice). The objective is :func:`mm_bringup.study.fit.score` of the paper's
@@ -133,11 +133,11 @@ def spread(evaluated: Sequence[Mapping[str, Any]], space: Sequence[Axis], share:
     return {"top": len(top), "values": out}
 
 
-def twelve(decentralized: Mapping[str, Any], baseline: Mapping[str, Any]) -> list[dict[str, Any]]:
+def twelve(proposed: Mapping[str, Any], baseline: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The 12 numbers of Tables II-III (both laws' RMSE), each with the paper's value and whether it is within 25 %
     (never for a run that diverged)."""
     out = []
-    for law, row in ((paper_law("proposed"), decentralized), (paper_law("baseline"), baseline)):
+    for law, row in ((paper_law("proposed"), proposed), (paper_law("baseline"), baseline)):
         for key, paper in PAPER_RMSE[law].items():
             ours = float(row.get(f"rmse_true.{key}", math.nan))
             ok = not row.get("diverged") and math.isfinite(ours) and abs(ours / paper - 1.0) <= REPRODUCED_WITHIN
@@ -219,14 +219,14 @@ def calibrate(family: Path, out: Path, *, evaluations: int, population: int, see
     result: dict[str, Any] = {
         "family": spec.name, "evaluations": len(evaluated), "population": population, "seed": seed,
         "best": best, "spread": spread(evaluated, space),
-        "model": {"decentralized": rows[0], "held_out": dict(zip(held, rows[1:]))},
+        "model": {"proposed": rows[0], "held_out": dict(zip(held, rows[1:]))},
         "twelve": twelve(rows[0], rows[1]),
     }
     result["mm_run"] = write_best(cfg, out)["mm_run"]
     if confirm:
         on_bullet = [replace(cfg, plant="pybullet"), replace(cfg, plant="pybullet", controller=baseline)]
         bullet_rows = _rows([run_sample(c, root=out) for c in on_bullet])
-        result["pybullet"] = {"decentralized": bullet_rows[0], "held_out": bullet_rows[1],
+        result["pybullet"] = {"proposed": bullet_rows[0], "held_out": bullet_rows[1],
                               "twelve": twelve(bullet_rows[0], bullet_rows[1])}
     atomic_write(out / "calibration.json", json.dumps(result, indent=1, default=str) + "\n")
     (out / "calibration.md").write_text("\n".join(report_lines(result, space)) + "\n", encoding="utf-8")
@@ -282,10 +282,10 @@ def report_lines(result: Mapping[str, Any], space: Sequence[Axis]) -> list[str]:
     for name, twelve_ in engines:
         n = sum(t["reproduced"] for t in twelve_)
         lines.append(f"\n{name}: {n} of 12 within {REPRODUCED_WITHIN:.0%} (✓).")
-    runs = [("exact model", "decentralized", result["model"]["decentralized"]),
+    runs = [("exact model", paper_law("proposed"), result["model"]["proposed"]),
             ("exact model", paper_law("baseline"), result["model"]["held_out"]["paper gains"])]
     if "pybullet" in result:
-        runs += [("PyBullet", "decentralized", result["pybullet"]["decentralized"]),
+        runs += [("PyBullet", paper_law("proposed"), result["pybullet"]["proposed"]),
                  ("PyBullet", paper_law("baseline"), result["pybullet"]["held_out"])]
     for engine, law, row in runs:
         if row["diverged"]:
@@ -308,7 +308,7 @@ def selection_lines(results: Sequence[Mapping[str, Any]]) -> list[str]:
              "|---|---|---|---|---|---|---|---|"]
     for r in results:
         damped = r["model"]["held_out"]["well-damped gains (not the paper's)"]
-        damped_ok = sum(t["reproduced"] for t in twelve(r["model"]["decentralized"], damped)[6:])
+        damped_ok = sum(t["reproduced"] for t in twelve(r["model"]["proposed"], damped)[6:])
         which = ", ".join(f"{t['law']} {t['figure']}" for t in r["twelve"] if t["reproduced"]) or "none"
         bullet = (f"{sum(t['reproduced'] for t in r['pybullet']['twelve'])}" if "pybullet" in r else "not run")
         lines.append(f"| {r['family']} | {len(r['best']['values'])} | {r['evaluations']} | {r['best']['score']:.3g} | "
