@@ -31,6 +31,7 @@ import math
 from collections.abc import Sequence
 
 from mm_control.gains import ArmGains, KinematicGains, PlatformGains
+from mm_description.params import GRAVITY
 
 
 def wheel_force(tau_c: float, b: float, v_r: float, r: float) -> float:
@@ -39,7 +40,7 @@ def wheel_force(tau_c: float, b: float, v_r: float, r: float) -> float:
     return 2.0 / r * (tau_c + b * v_r / r)
 
 
-def rolling_force(c_rr: float, mass: float, g: float = 9.81) -> float:
+def rolling_force(c_rr: float, mass: float, g: float = GRAVITY) -> float:
     """F_v [N]: rolling resistance c_rr m g of a robot of `mass` [kg] with the coefficient `c_rr` (dimensionless)."""
     return float(c_rr) * float(mass) * float(g)
 

@@ -27,6 +27,8 @@ import yaml
 from mm_description.errors import ConfigError
 from mm_description.files import DuplicateKeyError, parse_yaml
 
+#: Gravity [m/s^2], along -z of the world (the dynamics model's and both plants').
+GRAVITY = 9.81
 #: Reflected inertia of a Dynamixel MX-64T joint [kg m^2]: rotor inertia about 1e-7 kg m^2 times the
 #: square of its 200:1 gear ratio. Published identifications of the whole MX-64 gear train give up to
 #: about 1.2e-2 kg m^2; we take the rotor-only figure as the conservative value.
@@ -143,6 +145,11 @@ class RobotParams:
                               "mount, above the ground)")
 
     # Derived quantities, each computed from the fields above so that Table I stays the only input.
+    @property
+    def total_mass(self) -> float:
+        """Mass of the whole robot: the platform (wheels and casters included), the arm and the payload [kg]."""
+        return self.m_v + self.m1 + self.m2 + self.m3 + self.payload_mass
+
     @property
     def chassis_mass(self) -> float:
         """Mass of the chassis box alone: m_v less wheels and casters [kg]."""

@@ -15,20 +15,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mm_description.params import RobotParams
+from mm_description.params import GRAVITY, RobotParams
 from mm_sim.config import ActuatorConfig, Drive
 
 N_WHEELS, N_SERVOS = 2, 3
 N_ACTUATORS = N_WHEELS + N_SERVOS
-#: Gravity [m/s^2], the robot model's.
-GRAVITY = 9.81
 
 
 def rolling_torque(params: RobotParams, c_rr: float) -> float:
     """The rolling resistance c_rr m g of the whole robot (m_v, the arm, the payload) as a torque at each of the two
     driven wheels [N m]: c_rr m g r / 2."""
-    mass = params.m_v + params.m1 + params.m2 + params.m3 + params.payload_mass
-    return float(c_rr) * mass * GRAVITY * params.r / 2.0
+    return float(c_rr) * params.total_mass * GRAVITY * params.r / 2.0
 
 
 class Actuators:

@@ -284,6 +284,8 @@ SECTIONS: dict[str, type] = {"actuators": ActuatorConfig, "sensors": SensorConfi
                               "contact": ContactConfig}
 _ENUMS: dict[str, type[Enum]] = {"velocity": VelocityEstimate, "odometry": OdometrySource, "drive": Drive,
                                   "wheel_drive": Drive, "servo_drive": Drive}
+#: Enum fields that may be null (a group's drive: null is the shared `drive`).
+_NULLABLE = frozenset({"wheel_drive", "servo_drive"})
 
 
 def _section(cls: type, data: object, source: str, section: str) -> Any:
@@ -296,12 +298,11 @@ def _section(cls: type, data: object, source: str, section: str) -> Any:
     for key, value in data.items():
         if key not in names:
             raise ConfigError(f"{section}.{key}", value, f"one of {sorted(names)}", source=source)
-        if key in _ENUMS and not (value is None and key.endswith("_drive")):
+        if key in _ENUMS and not (value is None and key in _NULLABLE):
             try:
                 value = _ENUMS[key](value)
             except ValueError:
-                allowed = str([v.value for v in _ENUMS[key]]) + (" or null" if key.endswith("_drive") and key != "drive"
-                                                                   else "")
+                allowed = str([v.value for v in _ENUMS[key]]) + (" or null" if key in _NULLABLE else "")
                 raise ConfigError(f"{section}.{key}", value, allowed, source=source) from None
         kwargs[key] = value
     try:

@@ -35,14 +35,13 @@ import numpy as np
 import pybullet as pb
 
 from mm_description import kinematics as kin
-from mm_description.params import RobotParams
+from mm_description.params import GRAVITY, RobotParams
 from mm_description.topics import ARM_JOINTS, WHEEL_JOINTS
 from mm_description.urdf import generate_urdf
 from mm_sim.actuators import Actuators
 from mm_sim.config import ActuatorConfig, ContactConfig
 from mm_sim.plant import Array, PlantError, Truth, substeps
 
-GRAVITY = 9.81  #: [m/s^2]
 CASTER_LINKS = ("caster_front_link", "caster_rear_link")
 
 

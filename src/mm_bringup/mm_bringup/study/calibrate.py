@@ -29,9 +29,9 @@ import yaml
 
 from mm_bringup.analysis.tracking import PAPER_RMSE, paper_law
 from mm_bringup.study import job
-from mm_bringup.study.engine import (SampleConfig, flatten, hardware_document, mm_run_command, run_sample,
+from mm_bringup.study.engine import (SampleConfig, hardware_document, mm_run_command, run_sample,
                                      trajectory_document)
-from mm_bringup.study.fit import DIVERGED_SCORE, score, targets
+from mm_bringup.study.fit import DIVERGED_SCORE, metrics_row, score, targets
 from mm_bringup.study.runner import atomic_write, init_ray, run_batch_task, sample_config, task_options, typed_values
 from mm_bringup.study.sampling import value_at
 from mm_bringup.study.spec import Distribution, StudySpec, load_study
@@ -104,17 +104,13 @@ def values_of(space: Sequence[Axis], x: np.ndarray) -> dict[str, Any]:
     return typed_values({a.dist.key: a.value(v) for a, v in zip(space, x)})
 
 
-def _rows(metrics: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    return [{**flatten(m), "diverged": bool(m.get("diverged")), "reason": m.get("reason", "")} for m in metrics]
-
-
 def evaluate(configs: Sequence[SampleConfig], *, ray: Any, remote: Any, shipped: Any, workers: int
              ) -> list[dict[str, Any]]:
     """The rows of `configs`, split into one batch per worker."""
     size = max(1, math.ceil(len(configs) / workers))
     groups = [list(configs[k:k + size]) for k in range(0, len(configs), size)]
     results = ray.get([remote.remote([c.as_dict() for c in group], shipped) for group in groups])
-    return _rows([m for group in results for m in group])
+    return [metrics_row(m) for group in results for m in group]
 
 
 def spread(evaluated: Sequence[Mapping[str, Any]], space: Sequence[Axis], share: float = TOP_SHARE
@@ -225,7 +221,7 @@ def calibrate(family: Path, out: Path, *, evaluations: int, population: int, see
     result["mm_run"] = write_best(cfg, out)["mm_run"]
     if confirm:
         on_bullet = [replace(cfg, plant="pybullet"), replace(cfg, plant="pybullet", controller=baseline)]
-        bullet_rows = _rows([run_sample(c, root=out) for c in on_bullet])
+        bullet_rows = [metrics_row(run_sample(c, root=out)) for c in on_bullet]
         result["pybullet"] = {"proposed": bullet_rows[0], "held_out": bullet_rows[1],
                               "twelve": twelve(bullet_rows[0], bullet_rows[1])}
     atomic_write(out / "calibration.json", json.dumps(result, indent=1, default=str) + "\n")

@@ -72,7 +72,8 @@ def _space(spec: StudySpec) -> dict[str, Any]:
     return space
 
 
-def _row(metrics: Mapping[str, Any]) -> dict[str, Any]:
+def metrics_row(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """A sample's table row (:func:`mm_bringup.study.engine.flatten`) with its divergence and reason."""
     from mm_bringup.study.engine import flatten  # noqa: PLC0415
 
     return {**flatten(metrics), "diverged": bool(metrics.get("diverged")), "reason": metrics.get("reason", "")}
@@ -114,7 +115,7 @@ def fit(folder: Path, *, trials: int, batch: int, seed: int = 0, workers: int | 
             configs = [sample_config(spec, t.params, proposed, root=folder) for t in asked]
             results = ray.get([remote.remote(c.as_dict(), shipped) for c in configs])
             for t, metrics in zip(asked, results):
-                row = _row(metrics)
+                row = metrics_row(metrics)
                 value = score(row)
                 study.tell(t, value)
                 entry = {"origin": f"fit trial {done}", "values": t.params, "row": row, "score": value}
@@ -126,8 +127,9 @@ def fit(folder: Path, *, trials: int, batch: int, seed: int = 0, workers: int | 
             ray.shutdown()
     best = min(evaluated, key=lambda e: e["score"])
     held_out = run_sample(sample_config(spec, best["values"], baseline, root=folder), root=folder)
-    result = {"best": best, "held_out": {"controller": baseline, "row": _row(held_out)}, "evaluated": len(evaluated),
-              "space": {k: _describe(v) for k, v in space.items()}, "spec": spec.as_document()}
+    result = {"best": best, "held_out": {"controller": baseline, "row": metrics_row(held_out)},
+              "evaluated": len(evaluated), "space": {k: _describe(v) for k, v in space.items()},
+              "spec": spec.as_document()}
     atomic_write(out / "fit.json", json.dumps(result, indent=1, default=str) + "\n")
     write_fitted_preset(spec, best["values"], out / "paper_fitted.yaml", root=folder)
     (out / "fit.md").write_text("\n".join(report_lines(result, evaluated)) + "\n", encoding="utf-8")

@@ -156,6 +156,7 @@ class Bridge(Node):
         own: dict[tuple[bool, str], str] = {(True, pub.topic_name): str(pub.get_subscription_count())
                                             for pub in own_writers}
         own.update({(False, sub.topic_name): str(sub.get_publisher_count()) for sub in self._effort_subs})
+
         def graph_count(writer: bool, topic: str) -> int:
             return self.count_publishers(topic) if writer else self.count_subscribers(topic)
 
