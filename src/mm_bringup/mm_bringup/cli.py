@@ -6,13 +6,13 @@ Subcommands are added as the packages grow; each lives in its own module and reg
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from mm_bringup.orchestration import interrupt
 from mm_description.dynamics import Model
 from mm_description.errors import MmError
 from mm_description.params import PAPER
@@ -231,14 +231,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _terminate(_signum: int, _frame: object) -> None:
-    """SIGTERM is handled as Ctrl-C: `mm run` (and `mm bench`) stop the nodes they started, then exit."""
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    signal.signal(signal.SIGTERM, _terminate)
+    interrupt.install()  # SIGTERM as Ctrl-C: `mm run` (and `mm bench`) stop the nodes they started, then exit
     if argv[:1] == ["replay"]:
         from mm_bringup.nodes.replay import main as replay_main
 

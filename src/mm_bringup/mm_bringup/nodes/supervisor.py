@@ -18,6 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from mm_bringup.orchestration import interrupt
 from mm_bringup.orchestration.graph import Endpoint, seen
 from mm_bringup.orchestration.run_checks import loop_times
 from mm_description import topics as T
@@ -79,16 +80,23 @@ class Supervisor:
 
     def spin_until(self, done: Callable[[], bool], *, timeout_s: float, period_s: float = 0.05,
                    on_tick: Callable[[], None] | None = None) -> bool:
-        """Spin until `done()` or `timeout_s` of wall time; return whether `done()` became true."""
+        """Spin until `done()` or `timeout_s` of wall time; return whether `done()` became true. A stop asked by a
+        signal (:mod:`mm_bringup.orchestration.interrupt`) raises KeyboardInterrupt, whichever exception rclpy
+        turned it into."""
         deadline = time.monotonic() + timeout_s
-        while True:
-            if done():
-                return True
-            if time.monotonic() >= deadline:
-                return False
-            self.executor.spin_once(timeout_sec=period_s)
-            if on_tick is not None:
-                on_tick()
+        try:
+            while True:
+                if done():  # e.g. a graph query: rclpy calls, where a signal can land too
+                    return True
+                if time.monotonic() >= deadline:
+                    return False
+                self.executor.spin_once(timeout_sec=period_s)
+                if on_tick is not None:
+                    on_tick()
+        except Exception as exc:
+            if interrupt.stop_asked() is not None:
+                raise KeyboardInterrupt from exc
+            raise
 
     def close(self) -> None:
         """Shut the executor down and destroy the node; shut rclpy down only if this supervisor initialised it."""
