@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_description.batch_kernels import cholesky_solve, mat_vec
+from mm_description.batch_kernels import cholesky_solve, mass_and_rhs, mat_vec
 from mm_description.dynamics import M_R, N_NU, V_DIM, Model
 from mm_description.params import PAPER
 from mm_description.topics import ARM_JOINTS, WHEEL_JOINTS
@@ -222,5 +222,10 @@ class BatchModel:
     def forward_dynamics(self, q_r: Array, nu: Array, tau: Array) -> Array:
         """nu_dot (N, 5) of eq. 9, M_bar nu_dot = S_f^T B tau - C_bar nu - G_bar (the constraint force drops out),
         for the joint torques `tau` (N, 5) [N m]: :meth:`Model.forward_dynamics` over the batch."""
-        M_bar, h_bar = self._cf.mass_and_bias(*self._inputs(q_r, nu))
+        P, K, c, s, nu_T = self._inputs(q_r, nu)
+        tau = np.asarray(tau, dtype=float)
+        fused = mass_and_rhs(self._cf, K, c, s, nu_T, self._E_T, np.ascontiguousarray(tau.reshape(self.n, N_NU).T))
+        if fused is not None:  # one compiled call for the model terms and the right-hand side
+            return solve_spd(*fused).T
+        M_bar, h_bar = self._cf.mass_and_bias(P, K, c, s, nu_T)
         return solve_spd(M_bar, self.tau_bar(tau).T - h_bar).T

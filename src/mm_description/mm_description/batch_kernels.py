@@ -5,18 +5,20 @@ operands' shapes and strides: a sample's result then changes in its last bits wi
 a study's table with the number of workers. Here every sum runs over its terms in index order for each sample
 alone, so a sample gives the same bits in a batch of 1 or of 1,000 (src/mm_bringup/test/test_study_batch.py).
 
-:func:`contract`, the closed form's inner product (mm_description.closed_form), and :func:`cholesky_solve`, the
-forward dynamics' 5x5 solve, are compiled with numba on first use when it is importable (``MM_NUMBA=0`` turns it
-off); each numpy fallback does the same operations in the same order, so both give the same numbers
-(src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five
-terms per entry: numpy, whose per-call cost at that size is below a compiled call's.
+:func:`contract`, the closed form's inner product (mm_description.closed_form), :func:`mass_and_rhs`, the whole
+closed form of the forward dynamics' M_bar and right-hand side in one call, and :func:`cholesky_solve`, its 5x5
+solve, are compiled with numba on first use when it is importable (``MM_NUMBA=0`` turns it off); each numpy
+fallback does the same operations in the same order, so both give the same numbers
+(src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five terms per entry: numpy, whose
+per-call cost at that size is below a compiled call's.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import lru_cache
+from types import FunctionType, ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,15 +45,18 @@ def _contract_loops(W: Array, X: Array, out: Array) -> None:
                 out[k, n] = out[k, n] + W[k, p, n] * X[p, n]
 
 
-def _compiled(body: Callable[..., None]) -> Callable[..., None] | None:
+def _compiled(body: Callable[..., None], **kernels: Callable[..., None]) -> Callable[..., None] | None:
     """`body` compiled by numba (loaded on first use: the node processes, which never call a kernel, do not load
-    it), or None when numba is not importable or ``MM_NUMBA=0``."""
+    it), or None when numba is not importable or ``MM_NUMBA=0``. `kernels`: compiled kernels that `body` calls by
+    these global names (in Python it calls their bodies)."""
     if os.environ.get("MM_NUMBA", "1") == "0":
         return None
     try:
         import numba  # noqa: PLC0415
     except ImportError:
         return None
+    if kernels:
+        body = FunctionType(body.__code__, {**body.__globals__, **kernels}, body.__name__)
     # No fastmath: no reassociation and no fused multiply-add, so the compiled arithmetic is numpy's, bit for bit;
     # the numpy error model: a division by zero gives inf or NaN, as numpy's does, instead of raising.
     return numba.njit(cache=True, nogil=True, error_model="numpy")(body)
@@ -151,6 +156,93 @@ def _cholesky_loops(A: Array, b: Array, x: Array) -> None:
             for k in range(i + 1, n):
                 e = e - L[k, i] * x[k, s]
             x[i, s] = e / L[i, i]
+
+
+def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h: Array, H_T: Array, H_U: Array,
+                        TRIG: Array, c: Array, s: Array, nu: Array, E_T: Array, tau: Array, A: Array,
+                        b: Array) -> None:
+    """The compiled kernel of :func:`mass_and_rhs`: the closed form's ``mass_and_bias`` (mm_description.closed_form)
+    and ``BatchModel.tau_bar``, their operations in their order, batch axis innermost."""
+    N = c.shape[1]
+    B = np.empty((3, 3, 2, N))  # c^a s^b of each angle (closed_form._powers)
+    for j in range(3):
+        for n in range(N):
+            B[j, 0, 0, n] = 1.0
+    for a in range(1, 3):
+        for j in range(3):
+            for n in range(N):
+                B[j, a, 0, n] = B[j, a - 1, 0, n] * c[j, n]
+    for j in range(3):
+        for a in range(3):
+            for n in range(N):
+                B[j, a, 1, n] = B[j, a, 0, n] * s[j, n]
+    n_trig = TRIG.shape[1]
+    T = np.empty((n_trig, N))  # the trigonometric monomials (closed_form._trig)
+    for m in range(n_trig):
+        for n in range(N):
+            T[m, n] = (B[0, TRIG[0, m], TRIG[1, m], n] * B[1, TRIG[2, m], TRIG[3, m], n]
+                       * B[2, TRIG[4, m], TRIG[5, m], n])
+    n_nu = nu.shape[0]
+    U = np.empty((1 + n_nu + n_nu * (n_nu + 1) // 2, N))  # 1, nu, nu_i nu_j for i <= j (closed_form._nu)
+    for n in range(N):
+        U[0, n] = 1.0
+    for i in range(n_nu):
+        for n in range(N):
+            U[1 + i, n] = nu[i, n]
+    row = 1 + n_nu
+    for i in range(n_nu):
+        for j in range(i, n_nu):
+            for n in range(N):
+                U[row, n] = nu[i, n] * nu[j, n]
+            row += 1
+    X = np.empty((M_T.shape[0], N))
+    for p in range(M_T.shape[0]):
+        for n in range(N):
+            X[p, n] = T[M_T[p], n] * U[M_U[p], n]
+    M = np.empty((W_M.shape[0], N))
+    _contract_loops(W_M, X, M)
+    X = np.empty((H_T.shape[0], N))
+    for p in range(H_T.shape[0]):
+        for n in range(N):
+            X[p, n] = T[H_T[p], n] * U[H_U[p], n]
+    h = np.empty((W_h.shape[0], N))
+    _contract_loops(W_h, X, h)
+    size = b.shape[0]
+    for i in range(size):
+        for j in range(size):
+            for n in range(N):
+                A[i, j, n] = M[M_INDEX[i * size + j], n]
+    wheels = E_T.shape[1]
+    for i in range(wheels):  # S_f^T B tau: E^T tau_v on the platform rows (mat_vec), tau_r on the arm's
+        for n in range(N):
+            b[i, n] = (E_T[n, i, 0] * tau[0, n] + E_T[n, i, 1] * tau[1, n]) - h[i, n]
+    for i in range(wheels, size):
+        for n in range(N):
+            b[i, n] = tau[i, n] - h[i, n]
+
+
+@lru_cache(maxsize=1)
+def compiled_mass_and_rhs() -> Callable[..., None] | None:
+    """The compiled kernel of :func:`mass_and_rhs`, or None (:func:`_compiled`); it calls the compiled contraction."""
+    contract_kernel = compiled_contract()
+    return None if contract_kernel is None else _compiled(_mass_and_rhs_loops, _contract_loops=contract_kernel)
+
+
+def mass_and_rhs(closed_form: ModuleType, K: Mapping[str, Array], c: Array, s: Array, nu: Array, E_T: Array,
+                 tau: Array) -> tuple[Array, Array] | None:
+    """(M_bar (5, 5, N), S_f^T B tau - h_bar (5, N)) of the forward dynamics, by the compiled kernel in one call, or
+    None when it is not compiled. `closed_form`: the generated module (its index arrays), `K` its constants(P);
+    `c`, `s` (3, N) the arm angles' cosines and sines, `nu` (5, N), `E_T` (N, 2, 2) the wheel rows of Q
+    transposed, `tau` (5, N) [N m]. The same numbers as ``closed_form.mass_and_bias`` and ``BatchModel.tau_bar``
+    bit for bit (src/mm_description/test/test_batch_kernels.py)."""
+    kernel = compiled_mass_and_rhs()
+    if kernel is None:
+        return None
+    N = c.shape[1]
+    A, b = np.empty((5, 5, N)), np.empty((5, N))
+    kernel(K["M"], closed_form.M_T, closed_form.M_U, closed_form.M_INDEX, K["h"], closed_form.H_T, closed_form.H_U,
+           closed_form.TRIG, c, s, nu, E_T, tau, A, b)
+    return A, b
 
 
 def cholesky_solve(A: Array, b: Array) -> Array:

@@ -76,3 +76,24 @@ def test_a_matrix_that_is_not_positive_definite_gives_nan_for_its_sample_alone()
     assert np.isnan(x[:, 2]).all() and np.isfinite(np.delete(x, 2, axis=1)).all()
     alone = np.concatenate([bk.cholesky_solve(A[:, :, [s]], b[:, [s]]) for s in range(4)], axis=1)
     assert np.array_equal(x, alone, equal_nan=True)
+
+
+@pytest.mark.skipif(bk.compiled_mass_and_rhs() is None, reason="numba is not importable (or MM_NUMBA=0)")
+@pytest.mark.parametrize("N", [1, 17, 256])
+def test_the_compiled_model_terms_and_right_hand_side_are_the_closed_forms_bit_for_bit(N: int) -> None:
+    from mm_description import closed_form  # noqa: PLC0415
+    from mm_description.batch_dynamics import BatchModel  # noqa: PLC0415
+    from mm_description.dynamics import Model  # noqa: PLC0415
+    from mm_description.params import PAPER  # noqa: PLC0415
+
+    rng = np.random.default_rng(N)
+    robots = [PAPER.with_overrides(d=float(rng.uniform(0.0, 0.1)), payload_mass=float(rng.uniform(0.0, 0.3)))
+              for _ in range(min(N, 4))]
+    batch = BatchModel([Model(robots[i % len(robots)]) for i in range(N)])
+    q_r, nu = rng.uniform(-2.5, 2.5, (N, 3)), rng.standard_normal((N, 5)) * 10.0 ** rng.integers(-4, 1, (N, 1))
+    tau = rng.standard_normal((N, 5))
+    P, K, c, s, nu_T = batch._inputs(q_r, nu)
+    A, b = bk.mass_and_rhs(closed_form, K, c, s, nu_T, batch._E_T, np.ascontiguousarray(tau.T))
+    M_bar, h_bar = closed_form.mass_and_bias(P, K, c, s, nu_T)
+    assert A.tobytes() == np.ascontiguousarray(M_bar).tobytes()
+    assert b.tobytes() == np.ascontiguousarray(batch.tau_bar(tau).T - h_bar).tobytes()
