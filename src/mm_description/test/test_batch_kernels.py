@@ -7,6 +7,10 @@ import numpy as np
 import pytest
 
 from mm_description import batch_kernels as bk
+from mm_description import closed_form
+from mm_description.batch_dynamics import BatchModel
+from mm_description.dynamics import Model
+from mm_description.params import PAPER
 
 
 def _random(rng: np.random.Generator, *shape: int) -> np.ndarray:
@@ -81,11 +85,6 @@ def test_a_matrix_that_is_not_positive_definite_gives_nan_for_its_sample_alone()
 @pytest.mark.skipif(bk.compiled_mass_and_rhs() is None, reason="numba is not importable (or MM_NUMBA=0)")
 @pytest.mark.parametrize("N", [1, 17, 256])
 def test_the_compiled_model_terms_and_right_hand_side_are_the_closed_forms_bit_for_bit(N: int) -> None:
-    from mm_description import closed_form  # noqa: PLC0415
-    from mm_description.batch_dynamics import BatchModel  # noqa: PLC0415
-    from mm_description.dynamics import Model  # noqa: PLC0415
-    from mm_description.params import PAPER  # noqa: PLC0415
-
     rng = np.random.default_rng(N)
     robots = [PAPER.with_overrides(d=float(rng.uniform(0.0, 0.1)), payload_mass=float(rng.uniform(0.0, 0.3)))
               for _ in range(min(N, 4))]
