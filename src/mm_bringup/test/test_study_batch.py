@@ -115,12 +115,14 @@ def _random_radio(rng: np.random.Generator) -> dict[str, Any]:
 
 
 def _random_actuators(rng: np.random.Generator) -> dict[str, Any]:
-    """Drives per group (or the shared one), command scales, rolling resistance."""
-    drives = ["torque", "voltage"]
+    """Drives per group (or the shared one), command scales, rolling resistance, current-loop bandwidths."""
+    drives = ["torque", "voltage", "current"]
     return {"drive": str(rng.choice(drives)), "wheel_drive": rng.choice([None, *drives]),
             "servo_drive": rng.choice([None, *drives]), "wheel_command_scale": float(rng.choice([1.0, 0.5, 30.0])),
             "servo_command_scale": float(rng.choice([1.0, 0.3, 4.0])),
-            "rolling_resistance": float(rng.choice([0.0, 0.01]))}
+            "rolling_resistance": float(rng.choice([0.0, 0.01])),
+            "wheel_current_bandwidth_hz": float(rng.choice([20.0, 1000.0])),
+            "servo_current_bandwidth_hz": float(rng.choice([20.0, 1000.0]))}
 
 
 @pytest.mark.parametrize("controller", ["decentralized", "computed_torque"])

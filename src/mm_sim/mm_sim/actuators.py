@@ -11,6 +11,7 @@ exact-model plant see the same discrete actuator.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -22,6 +23,13 @@ N_WHEELS, N_SERVOS = 2, 3
 N_ACTUATORS = N_WHEELS + N_SERVOS
 
 
+def current_lag(bandwidth_hz: float, physics_dt: float) -> float:
+    """The share of the step from the delivered to the demanded torque a current loop of bandwidth f_c [Hz]
+    covers in one physics step h [s]: 1 - exp(-2 pi f_c h) (a first-order lag, exact for a demand held over
+    the step)."""
+    return 1.0 - math.exp(-2.0 * math.pi * float(bandwidth_hz) * float(physics_dt))
+
+
 def rolling_torque(params: RobotParams, c_rr: float) -> float:
     """The rolling resistance c_rr m g of the whole robot (m_v, the arm, the payload) as a torque at each of the two
     driven wheels [N m]: c_rr m g r / 2."""
@@ -31,8 +39,10 @@ def rolling_torque(params: RobotParams, c_rr: float) -> float:
 class Actuators:
     """Five DC actuators (two wheel motors, three MX-64T servos) with the effects of `config`.
 
-    `params`: the limits and friction coefficients (``wheel_*``, ``servo_*`` fields).
-    :attr:`saturations`: how many (actuator, physics step) pairs had their command clipped.
+    `params`: the limits and friction coefficients (``wheel_*``, ``servo_*`` fields). `physics_dt`: the
+    plants' step [s], needed by a current drive's lag. :attr:`saturations`: how many (actuator, physics step)
+    pairs had their command clipped. :class:`mm_sim.batched_plant.BatchActuators` is the same model over a
+    batch (src/mm_sim/test/test_batched_plant.py holds the two equal).
 
     The plants call :meth:`joint_torque` once per physics step on five numbers, so the model works on
     plain floats (sequences in, lists out): numpy's per-call overhead on 5-vectors cost more than the
@@ -40,7 +50,7 @@ class Actuators:
     of the vectorized model this replaced, to the last bit (``math.tanh`` differs by up to 3 ulp).
     """
 
-    def __init__(self, params: RobotParams, config: ActuatorConfig) -> None:
+    def __init__(self, params: RobotParams, config: ActuatorConfig, *, physics_dt: float | None = None) -> None:
         self.config = config
         def per_actuator(wheel: float, servo: float, enabled: bool = True) -> tuple[float, ...]:
             return (wheel,) * N_WHEELS + (servo,) * N_SERVOS if enabled else (0.0,) * N_ACTUATORS
@@ -56,6 +66,16 @@ class Actuators:
                                                             float(config.servo is Drive.VOLTAGE)))
         self._voltage = all(self.voltage)
         self._mixed = any(self.voltage) and not self._voltage
+        #: Per actuator: the current loop's share of a step (:func:`current_lag`), 0 off a current drive.
+        self.lag = (0.0,) * N_ACTUATORS
+        if Drive.CURRENT in (config.wheel, config.servo):
+            if physics_dt is None:
+                raise ValueError("physics_dt: a current drive needs the plant's physics step [s]")
+            self.lag = per_actuator(
+                current_lag(config.wheel_current_bandwidth_hz, physics_dt) if config.wheel is Drive.CURRENT else 0.0,
+                current_lag(config.servo_current_bandwidth_hz, physics_dt) if config.servo is Drive.CURRENT else 0.0)
+        self._lagged = [i for i, a in enumerate(self.lag) if a > 0.0]
+        self.delivered = [0.0] * N_ACTUATORS  # the current loops' torque after the last physics step [N m]
         #: The torque each driver is asked for per newton metre of command (the group's command scale).
         self.scale = per_actuator(config.wheel_command_scale, config.servo_command_scale)
         self._scaled = any(s != 1.0 for s in self.scale)
@@ -72,8 +92,9 @@ class Actuators:
         Torque drive: torque saturation clips to +-stall; speed saturation clips to the DC-motor envelope
         [-T_s (1 + omega/omega_0), T_s (1 - omega/omega_0)] intersected with +-T_s. Voltage drive
         (:class:`~mm_sim.config.Drive`): T_s (u - omega/omega_0) with the duty u = tau_cmd / T_s clipped to
-        [-1, 1]. Each group's command is first multiplied by its command scale (:attr:`scale`). Clipped
-        actuators are counted in :attr:`saturations`.
+        [-1, 1]. Current drive: the torque drive's torque through the loop's lag, tau <- tau + a (demand - tau)
+        once per physics step (:attr:`lag`, :attr:`delivered`). Each group's command is first multiplied by
+        its command scale (:attr:`scale`). Clipped actuators are counted in :attr:`saturations`.
         """
         if self._scaled:
             tau_cmd = [c * s for c, s in zip(tau_cmd, self.scale)]
@@ -82,9 +103,18 @@ class Actuators:
         if self._mixed:  # one group on each drive: wheels [0, 2), servos [2, 5)
             wheels, servos = ((self._voltage_torque, self._torque) if self.voltage[0]
                               else (self._torque, self._voltage_torque))
-            return (wheels(tau_cmd[:N_WHEELS], omega[:N_WHEELS], self.stall[:N_WHEELS], self.omega_0[:N_WHEELS])
-                    + servos(tau_cmd[N_WHEELS:], omega[N_WHEELS:], self.stall[N_WHEELS:], self.omega_0[N_WHEELS:]))
-        return self._torque(tau_cmd, omega)
+            tau = (wheels(tau_cmd[:N_WHEELS], omega[:N_WHEELS], self.stall[:N_WHEELS], self.omega_0[:N_WHEELS])
+                   + servos(tau_cmd[N_WHEELS:], omega[N_WHEELS:], self.stall[N_WHEELS:], self.omega_0[N_WHEELS:]))
+        else:
+            tau = self._torque(tau_cmd, omega)
+        for i in self._lagged:
+            tau[i] = self.delivered[i] = self.delivered[i] + self.lag[i] * (tau[i] - self.delivered[i])
+        return tau
+
+    def reset(self) -> None:
+        """Back to the start of a run: no saturation counted, the current loops' torque at zero."""
+        self.saturations = 0
+        self.delivered = [0.0] * N_ACTUATORS
 
     def _torque(self, tau_cmd: Sequence[float], omega: Sequence[float], stall: Sequence[float] | None = None,
                 omega_0s: Sequence[float] | None = None) -> list[float]:

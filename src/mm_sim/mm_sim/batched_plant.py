@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from mm_description.batch_dynamics import BatchModel
 from mm_description.dynamics import Model
 from mm_description.params import RobotParams
-from mm_sim.actuators import N_ACTUATORS, N_SERVOS, N_WHEELS, rolling_torque
+from mm_sim.actuators import N_ACTUATORS, N_SERVOS, N_WHEELS, current_lag, rolling_torque
 from mm_sim.config import ActuatorConfig, Drive
 from mm_sim.plant import substeps
 
@@ -32,10 +32,12 @@ class BatchActuators:
     """:class:`mm_sim.actuators.Actuators` over a batch: sample i has `params[i]` and `configs[i]`.
 
     The same equations, elementwise (the scalar class is the per-sample form the plants' hot path uses; a test
-    proves the two equal). :attr:`saturations` (N,): clipped (actuator, physics step) pairs per sample.
+    proves the two equal). `physics_dt`: the plant's step [s] (a current drive's lag). :attr:`saturations` (N,):
+    clipped (actuator, physics step) pairs per sample.
     """
 
-    def __init__(self, params: Sequence[RobotParams], configs: Sequence[ActuatorConfig]) -> None:
+    def __init__(self, params: Sequence[RobotParams], configs: Sequence[ActuatorConfig], *,
+                 physics_dt: float | None = None) -> None:
         if len(params) != len(configs):
             raise ValueError(f"configs: one per sample ({len(params)}), got {len(configs)}")
         self.stall = _per_actuator([p.wheel_torque_limit for p in params], [p.servo_torque_limit for p in params])
@@ -54,6 +56,21 @@ class BatchActuators:
         self._saturate = np.array([bool(c.torque_saturation or c.speed_saturation) for c in configs])[:, None]
         self._speed_saturation = np.array([bool(c.speed_saturation) for c in configs])[:, None]
         self.saturations = np.zeros(len(params), dtype=np.int64)
+        current = [Drive.CURRENT in (c.wheel, c.servo) for c in configs]
+        if any(current) and physics_dt is None:
+            raise ValueError("physics_dt: a current drive needs the plant's physics step [s]")
+        self.lag = _per_actuator(  # the current loop's share of a step, 0 off a current drive (Actuators.lag)
+            [current_lag(c.wheel_current_bandwidth_hz, physics_dt) if c.wheel is Drive.CURRENT else 0.0
+             for c in configs],
+            [current_lag(c.servo_current_bandwidth_hz, physics_dt) if c.servo is Drive.CURRENT else 0.0
+             for c in configs])
+        self._current = bool(any(current))
+        self.delivered = np.zeros((len(params), N_ACTUATORS))  # the current loops' torque [N m]
+
+    def reset(self) -> None:
+        """Back to the start of a run: no saturation counted, the current loops' torque at zero."""
+        self.saturations[:] = 0
+        self.delivered[:] = 0.0
 
     def motor_torque(self, tau_cmd: Array, omega: Array) -> Array:
         """Delivered torque (N, 5) [N m] for `tau_cmd` at the rates `omega` (N, 5) [rad/s]
@@ -72,6 +89,10 @@ class BatchActuators:
         out = np.where(self._voltage, voltage, torque)
         counted = np.where(self._voltage, (u > 1.0) | (u < -1.0), self._saturate & (clipped != tau_cmd))
         self.saturations += counted.sum(axis=1)
+        if self._current:
+            lagged = self.lag > 0.0
+            self.delivered = np.where(lagged, self.delivered + self.lag * (out - self.delivered), self.delivered)
+            out = np.where(lagged, self.delivered, out)
         return out
 
     def friction(self, omega: Array) -> Array:
@@ -101,7 +122,7 @@ class BatchModelPlant:
             if (p, a.armature) not in models:
                 models[(p, a.armature)] = Model(p, armature=a.armature)
         self.model = BatchModel([models[(p, a.armature)] for p, a in zip(self.params, actuators)])
-        self.actuators = BatchActuators(self.params, actuators)
+        self.actuators = BatchActuators(self.params, actuators, physics_dt=self.physics_dt)
         self._d = np.array([p.d for p in self.params])
         self._inv_r = np.array([1.0 / p.r for p in self.params])
         self._L_r = np.array([p.L / p.r for p in self.params])
@@ -115,7 +136,7 @@ class BatchModelPlant:
         self.tau_m = np.zeros((self.n, 5))
         self.k = 0
         self.t = 0.0
-        self.actuators.saturations[:] = 0
+        self.actuators.reset()
 
     def wheel_rates(self, nu: Array) -> Array:
         """theta_dot = E V (N, 2) [rad/s]: (v +- L w) / r."""

@@ -68,6 +68,8 @@ def _check_bool(name: str, value: object) -> None:
 
 #: The largest command scale a hardware file may set (ActuatorConfig.*_command_scale).
 MAX_COMMAND_SCALE = 1000.0
+#: The largest current-loop bandwidth a hardware file may set [Hz] (ActuatorConfig.*_current_bandwidth_hz).
+MAX_CURRENT_BANDWIDTH_HZ = 1.0e5
 
 
 class Drive(Enum):
@@ -76,11 +78,14 @@ class Drive(Enum):
     TORQUE: an ideal current drive, the commanded torque (within the saturation envelope). VOLTAGE: PWM
     on the supply, as the ATmega32 of Section 5 does: duty u = tau_cmd / T_s clipped to [-1, 1], and the
     DC motor delivers tau = T_s (u - omega / omega_0), so the back-EMF adds a damping T_s / omega_0
-    (6 / 6.6 = 0.9 N m s/rad at an MX-64T output, 0.5 / 20.9 = 0.024 N m s/rad at a wheel).
+    (6 / 6.6 = 0.9 N m s/rad at an MX-64T output, 0.5 / 20.9 = 0.024 N m s/rad at a wheel). CURRENT: a
+    current loop of finite bandwidth f_c (the MX-64's current-based torque mode): the torque drive's torque
+    through a first-order lag of time constant 1 / (2 pi f_c), discretized exactly at the physics step.
     """
 
     TORQUE = "torque"
     VOLTAGE = "voltage"
+    CURRENT = "current"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -100,6 +105,8 @@ class ActuatorConfig:
     give; 1: the command is the torque). `rolling_resistance`: the tyres' rolling-resistance coefficient c_rr
     (dimensionless): the floor resists the platform with c_rr m g (m the whole robot's mass), applied as a
     Coulomb-like torque c_rr m g r / 2 at each driven wheel, on both plants, whatever `coulomb` says.
+    `wheel_current_bandwidth_hz`, `servo_current_bandwidth_hz`: each group's current-loop bandwidth f_c [Hz]
+    when its drive is ``current``.
     """
 
     armature: bool = True
@@ -114,6 +121,8 @@ class ActuatorConfig:
     wheel_command_scale: float = 1.0
     servo_command_scale: float = 1.0
     rolling_resistance: float = 0.0
+    wheel_current_bandwidth_hz: float = 1000.0
+    servo_current_bandwidth_hz: float = 1000.0
 
     def __post_init__(self) -> None:
         for name in ("armature", "viscous", "coulomb", "torque_saturation", "speed_saturation"):
@@ -127,6 +136,8 @@ class ActuatorConfig:
         for name in ("wheel_command_scale", "servo_command_scale"):
             _check_number(name, getattr(self, name), lower=0.0, upper=MAX_COMMAND_SCALE, lower_open=True)
         _check_number("rolling_resistance", self.rolling_resistance, lower=0.0, upper=0.1)
+        for name in ("wheel_current_bandwidth_hz", "servo_current_bandwidth_hz"):
+            _check_number(name, getattr(self, name), lower=0.0, upper=MAX_CURRENT_BANDWIDTH_HZ, lower_open=True)
 
     @property
     def wheel(self) -> Drive:

@@ -52,7 +52,7 @@ class ModelPlant:
         self.physics_dt = float(physics_dt)
         self.integrator = integrator
         self.model = Model(params, armature=actuators.armature)
-        self.actuators = Actuators(params, actuators)
+        self.actuators = Actuators(params, actuators, physics_dt=self.physics_dt)
         self._d, self._r, self._L = float(params.d), float(params.r), float(params.L)
         self._t = 0.0
         self._k = 0
@@ -67,7 +67,7 @@ class ModelPlant:
         self._tau_m = np.zeros(5)
         self._k = 0
         self._t = 0.0
-        self.actuators.saturations = 0
+        self.actuators.reset()
 
     def _f(self, x: Array, tau_bar: Array) -> Array:
         """x_dot = [q_dot = S_f(q) nu, nu_dot, theta_dot = E V] at state `x` with generalized force `tau_bar`.

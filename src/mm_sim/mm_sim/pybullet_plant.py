@@ -90,7 +90,7 @@ class PyBulletPlant:
         self.params = params
         self.physics_dt = float(physics_dt)
         self.contact = contact or ContactConfig()
-        self.actuators = Actuators(params, actuators)
+        self.actuators = Actuators(params, actuators, physics_dt=self.physics_dt)
         self._armature = actuators.armature
         self._E = kin.wheel_map(params.r, params.L)
         self._cid = pb.connect(pb.DIRECT)
@@ -179,7 +179,7 @@ class PyBulletPlant:
         """Rebuild the world (so that contact caches and solver warm starts cannot leak from an
         earlier run: two runs from one reset are bit-identical), then place the robot."""
         self._build()
-        self.actuators.saturations = 0
+        self.actuators.reset()
         c = self._cid
         q0 = np.asarray(q0, dtype=float).reshape(6)
         nu0 = np.zeros(5) if nu0 is None else np.asarray(nu0, dtype=float).reshape(5)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -98,7 +100,7 @@ def test_a_hardware_file_selects_the_voltage_drive() -> None:
     from mm_description.errors import ConfigError
 
     with pytest.raises(ConfigError, match="actuators.drive"):
-        parse_hardware({"extends": "paper", "actuators": {"drive": "current"}}, name="x")
+        parse_hardware({"extends": "paper", "actuators": {"drive": "pwm"}}, name="x")
 
 
 def test_each_group_takes_its_own_drive() -> None:
@@ -140,7 +142,7 @@ def test_a_hardware_file_sets_each_group_and_refuses_what_it_cannot_be() -> None
     assert hw.actuators.servo is parse_hardware({"actuators": {"servo_drive": None}}, name="y").actuators.drive
     for actuators, field, allowed in (
             ({"wheels": {"drive": "voltage"}}, "actuators.wheels", "wheel_drive"),
-            ({"servo_drive": "current"}, "actuators.servo_drive", "or null"),
+            ({"servo_drive": "position"}, "actuators.servo_drive", "or null"),
             ({"wheel_command_scale": 0.0}, "actuators.wheel_command_scale", "(0, 1000]"),
             ({"servo_command_scale": -2}, "actuators.servo_command_scale", "(0, 1000]"),
             ({"servo_command_scale": "big"}, "actuators.servo_command_scale", "a finite number")):
@@ -170,3 +172,56 @@ def test_a_rolling_resistance_outside_its_range_is_named() -> None:
     with pytest.raises(ConfigError) as err:
         parse_hardware({"extends": "paper", "actuators": {"rolling_resistance": 0.5}}, name="x")
     assert err.value.field == "actuators.rolling_resistance" and "[0, 0.1]" in str(err.value)
+
+
+def test_a_current_loop_delivers_its_demand_through_a_first_order_lag_of_its_bandwidth() -> None:
+    """A step of demanded torque reaches 1 - 1/e of its value after one time constant 1 / (2 pi f_c), and all of it
+    in the end; the other group, on the torque drive, delivers the demand at once."""
+    from mm_sim.actuators import current_lag
+    from mm_sim.config import Drive
+
+    h, f_c = 1.0 / 2000.0, 40.0
+    act = Actuators(PAPER, ActuatorConfig(servo_drive=Drive.CURRENT, servo_current_bandwidth_hz=f_c, viscous=False,
+                                          coulomb=False), physics_dt=h)
+    assert act.lag == (0.0, 0.0, current_lag(f_c, h), current_lag(f_c, h), current_lag(f_c, h))
+    demand = [0.1, -0.1, 1.0, -2.0, 0.5]
+    steps = round(1.0 / (2.0 * math.pi * f_c) / h)  # one time constant: 4 ms, 8 steps
+    for _ in range(steps):
+        tau = act.motor_torque(demand, [0.0] * 5)
+    assert tau[:2] == demand[:2]
+    np.testing.assert_allclose(np.array(tau[2:]) / demand[2:], 1.0 - (1.0 - current_lag(f_c, h)) ** steps,
+                               rtol=1e-12)
+    assert abs(tau[2] / demand[2] - (1.0 - math.exp(-1.0))) < 0.01  # steps * h is the time constant to 1.3 %
+    for _ in range(400):
+        tau = act.motor_torque(demand, [0.0] * 5)
+    np.testing.assert_allclose(tau, demand, rtol=1e-12)
+    act.reset()
+    assert act.motor_torque(demand, [0.0] * 5)[2] == pytest.approx(current_lag(f_c, h) * demand[2], rel=1e-15)
+
+
+def test_a_current_loop_lags_the_saturated_torque_and_needs_the_physics_step() -> None:
+    from mm_sim.config import Drive
+
+    on_torque = Actuators(PAPER, ActuatorConfig(viscous=False, coulomb=False))
+    on_current = Actuators(PAPER, ActuatorConfig(drive=Drive.CURRENT, wheel_current_bandwidth_hz=1e5,
+                                                 servo_current_bandwidth_hz=1e5, viscous=False, coulomb=False),
+                           physics_dt=1.0 / 2000.0)
+    tau = (3.0 * STALL).tolist()  # clipped to the stall torque, then the loop (at 100 kHz: there in one step)
+    np.testing.assert_allclose(on_current.motor_torque(tau, [0.0] * 5), on_torque.motor_torque(tau, [0.0] * 5),
+                               rtol=1e-12)
+    assert on_current.saturations == on_torque.saturations == 5
+    with pytest.raises(ValueError, match="physics_dt"):
+        Actuators(PAPER, ActuatorConfig(drive=Drive.CURRENT))
+
+
+def test_a_current_bandwidth_outside_its_range_is_named() -> None:
+    from mm_description.errors import ConfigError
+    from mm_sim.config import Drive, parse_hardware
+
+    hw = parse_hardware({"extends": "paper", "actuators": {"servo_drive": "current",
+                                                           "servo_current_bandwidth_hz": 250}}, name="x")
+    assert hw.actuators.servo is Drive.CURRENT and hw.actuators.servo_current_bandwidth_hz == 250
+    for value in (0.0, -5.0, 2e5):
+        with pytest.raises(ConfigError) as err:
+            parse_hardware({"extends": "paper", "actuators": {"wheel_current_bandwidth_hz": value}}, name="x")
+        assert err.value.field == "actuators.wheel_current_bandwidth_hz" and "(0, 100000]" in str(err.value), err

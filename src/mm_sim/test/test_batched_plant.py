@@ -20,12 +20,16 @@ ROBOTS = [PAPER, PAPER.with_overrides(payload_mass=0.3), PAPER.with_overrides(d=
 CONFIGS = [ActuatorConfig(), ActuatorConfig(coulomb=False, servo_drive=Drive.VOLTAGE, wheel_command_scale=30.0),
            ActuatorConfig(armature=False, speed_saturation=False, servo_command_scale=0.4, rolling_resistance=0.02),
            ActuatorConfig(drive=Drive.VOLTAGE, viscous=False, coulomb=False, wheel_drive=Drive.TORQUE,
-                          rolling_resistance=0.01)]
+                          rolling_resistance=0.01),
+           ActuatorConfig(servo_drive=Drive.CURRENT, servo_current_bandwidth_hz=40.0, wheel_drive=Drive.VOLTAGE),
+           ActuatorConfig(drive=Drive.CURRENT, wheel_current_bandwidth_hz=300.0, speed_saturation=False)]
+ROBOTS += ROBOTS[:2]
+PHYSICS_DT = 1.0 / 2000.0
 
 
 def test_batched_actuators_equal_the_scalar_model() -> None:
-    batch = BatchActuators(ROBOTS, CONFIGS)
-    scalar = [Actuators(p, c) for p, c in zip(ROBOTS, CONFIGS)]
+    batch = BatchActuators(ROBOTS, CONFIGS, physics_dt=PHYSICS_DT)
+    scalar = [Actuators(p, c, physics_dt=PHYSICS_DT) for p, c in zip(ROBOTS, CONFIGS)]
     for _ in range(20):
         tau = RNG.normal(0.0, 8.0, (len(ROBOTS), 5))
         omega = RNG.normal(0.0, 6.0, (len(ROBOTS), 5))
@@ -39,8 +43,8 @@ def test_batched_actuators_equal_the_scalar_model() -> None:
 
 
 def test_batched_plant_follows_each_scalar_plant() -> None:
-    batch = BatchModelPlant(ROBOTS, CONFIGS, physics_dt=1.0 / 2000.0)
-    plants = [ModelPlant(p, c, physics_dt=1.0 / 2000.0) for p, c in zip(ROBOTS, CONFIGS)]
+    batch = BatchModelPlant(ROBOTS, CONFIGS, physics_dt=PHYSICS_DT)
+    plants = [ModelPlant(p, c, physics_dt=PHYSICS_DT) for p, c in zip(ROBOTS, CONFIGS)]
     q0 = RNG.uniform(-1.0, 1.0, (len(ROBOTS), 6))
     nu0 = RNG.normal(0.0, 0.3, (len(ROBOTS), 5))
     batch.reset(q0, nu0)
