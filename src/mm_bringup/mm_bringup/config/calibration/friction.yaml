@@ -1,6 +1,8 @@
 # Hypothesis family "friction": the servos' and wheel motors' friction and reflected inertia and the
 # ATmega32's velocity filter, over the paper preset's plausible ranges (mm_sim/presets/paper.yaml, ranges:,
-# each with its source); torque drive, command scale 1, the paper's initial arm error, 125 Hz.
+# each with its source), and the tyres' rolling resistance (0-0.02: hard rubber on a hard indoor floor is
+# about 0.005-0.015, engineering handbook values); torque drive, command scale 1, the paper's initial arm
+# error, 125 Hz.
 # `mm study calibrate` searches it (CMA-ES); `mm study` draws it as a box.
 name: friction
 seed: 31
@@ -16,3 +18,4 @@ vary:
   robot.wheel_viscous: {uniform: [0.0, 0.01]}
   robot.wheel_armature: {uniform: [2.5e-4, 1.0e-3]}
   hardware.sensors.velocity_filter_tau_s: {uniform: [0.0, 0.02]}
+  hardware.actuators.rolling_resistance: {uniform: [0.0, 0.02]}
