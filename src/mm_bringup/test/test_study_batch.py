@@ -133,7 +133,8 @@ def test_batched_metrics_equal_the_scalar_engine_on_random_radios(controller: st
     samples = [SampleConfig(plant="model", controller=controller, duration=0.2, seed=int(rng.integers(0, 1000)),
                             hardware=str(rng.choice(["paper", "ideal"])),
                             hardware_overrides={"link": _random_radio(rng), "actuators": _random_actuators(rng)},
-                            robot={"mass_scale": float(rng.uniform(0.9, 1.1))}) for _ in range(4)]
+                            robot={"mass_scale": float(rng.uniform(0.9, 1.1)),
+                                   "servo_stribeck": float(rng.choice([0.0, 0.08]))}) for _ in range(4)]
     stale = [{"command_period_s": 0.12, "command_loss": 0.3, "sensor_jitter_s": 2 * DT, "sensor_loss": 0.3},
              {"command_latency_s": 0.114, "command_jitter_s": 2 * DT, "command_loss": 0.1, "sensor_latency_s": DT}]
     samples += [SampleConfig(plant="model", controller=controller, duration=0.2, seed=5 + i,

@@ -79,6 +79,9 @@ class RobotParams:
     (200 rpm at the gearbox output).
     `servo_viscous` [N m s/rad], `servo_coulomb` [N m], `wheel_viscous` [N m s/rad],
     `wheel_coulomb` [N m]: joint friction of the plant. The paper's laws do not compensate it.
+    `servo_stribeck` [N m], `servo_stribeck_velocity` [rad/s], `servo_stribeck_exponent`: the servos'
+    Stribeck friction, tau_s exp(-|omega / omega_st|^alpha) added to the Coulomb level near rest (0: none;
+    the velocity and exponent of Rhoban BAM's MX-64 "m2" identification).
     """
 
     # Table I
@@ -117,6 +120,9 @@ class RobotParams:
     servo_coulomb: float = 0.09
     wheel_viscous: float = 0.002
     wheel_coulomb: float = 0.02
+    servo_stribeck: float = 0.0
+    servo_stribeck_velocity: float = 1.12
+    servo_stribeck_exponent: float = 3.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -198,7 +204,7 @@ def _finite(value: Any) -> float | None:
 
 _MAY_BE_ZERO = frozenset(
     {"d", "payload_mass", "servo_armature", "wheel_armature", "servo_viscous", "servo_coulomb", "wheel_viscous",
-     "wheel_coulomb"}
+     "wheel_coulomb", "servo_stribeck"}
 )
 
 #: The robot of the paper, with the choices above.

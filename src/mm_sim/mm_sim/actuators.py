@@ -84,6 +84,12 @@ class Actuators:
         self._viscous = bool(config.viscous)
         self._coulomb = bool(config.coulomb) or rolling > 0.0
         self._inv_scale = 1.0 / config.coulomb_velocity_scale
+        #: Per actuator: the Stribeck friction tau_s [N m] (servos only), its velocity [rad/s] and exponent.
+        self.stribeck = per_actuator(0.0, params.servo_stribeck, config.coulomb)
+        self.stribeck_velocity = per_actuator(1.0, params.servo_stribeck_velocity)
+        self.stribeck_exponent = per_actuator(1.0, params.servo_stribeck_exponent)
+        self._stribeck = any(s > 0.0 for s in self.stribeck)
+        self._coulomb = self._coulomb or self._stribeck
         self.saturations = 0
 
     def motor_torque(self, tau_cmd: Sequence[float], omega: Sequence[float]) -> list[float]:
@@ -150,7 +156,13 @@ class Actuators:
         return tau
 
     def friction(self, omega: Sequence[float]) -> list[float]:
-        """Friction torque on each joint [N m] (opposes motion): -b omega - tau_c tanh(omega / omega_s)."""
+        """Friction torque on each joint [N m] (opposes motion): -b omega - tau_c tanh(omega / omega_s), the
+        Coulomb level tau_c raised near rest by the Stribeck term tau_s exp(-|omega / omega_st|^alpha)."""
+        if self._stribeck:
+            level = (np.asarray(self.coulomb) + np.asarray(self.stribeck) * np.exp(
+                -(np.abs(np.asarray(omega, dtype=float) / self.stribeck_velocity) ** self.stribeck_exponent))).tolist()
+            th = np.tanh([w * self._inv_scale for w in omega]).tolist()
+            return [-b * w - tau_c * t for b, w, tau_c, t in zip(self.viscous, omega, level, th)]
         if self._coulomb:
             th = np.tanh([w * self._inv_scale for w in omega]).tolist()
             return [-b * w - tau_c * t for b, w, tau_c, t in zip(self.viscous, omega, self.coulomb, th)]

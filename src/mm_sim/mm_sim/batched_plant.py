@@ -50,6 +50,10 @@ class BatchActuators:
                                                        [p.servo_coulomb for p in params]), 0.0) + _per_actuator(
             [rolling_torque(p, c.rolling_resistance) for p, c in zip(params, configs)], [0.0] * len(params))
         self._inv_scale = np.array([1.0 / c.coulomb_velocity_scale for c in configs])[:, None]
+        self.stribeck = np.where(coulomb, _per_actuator([0.0] * len(params), [p.servo_stribeck for p in params]), 0.0)
+        self.stribeck_velocity = _per_actuator([1.0] * len(params), [p.servo_stribeck_velocity for p in params])
+        self.stribeck_exponent = _per_actuator([1.0] * len(params), [p.servo_stribeck_exponent for p in params])
+        self._stribeck = bool((self.stribeck > 0.0).any())
         self._voltage = _per_actuator([c.wheel is Drive.VOLTAGE for c in configs],
                                       [c.servo is Drive.VOLTAGE for c in configs]) > 0.5
         self.scale = _per_actuator([c.wheel_command_scale for c in configs], [c.servo_command_scale for c in configs])
@@ -96,8 +100,12 @@ class BatchActuators:
         return out
 
     def friction(self, omega: Array) -> Array:
-        """-b omega - tau_c tanh(omega / omega_s) (N, 5) [N m] (zero where an effect is off)."""
-        return -self.viscous * omega - self.coulomb * np.tanh(omega * self._inv_scale)
+        """-b omega - (tau_c + tau_s exp(-|omega / omega_st|^alpha)) tanh(omega / omega_s) (N, 5) [N m] (zero where
+        an effect is off; :meth:`mm_sim.actuators.Actuators.friction`)."""
+        level = self.coulomb
+        if self._stribeck:
+            level = level + self.stribeck * np.exp(-(np.abs(omega / self.stribeck_velocity) ** self.stribeck_exponent))
+        return -self.viscous * omega - level * np.tanh(omega * self._inv_scale)
 
     def joint_torque(self, tau_cmd: Array, omega: Array) -> tuple[Array, Array]:
         """(motor torque, net joint torque = motor torque + friction) (N, 5 each) [N m] for one physics step."""

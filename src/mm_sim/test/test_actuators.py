@@ -225,3 +225,26 @@ def test_a_current_bandwidth_outside_its_range_is_named() -> None:
         with pytest.raises(ConfigError) as err:
             parse_hardware({"extends": "paper", "actuators": {"wheel_current_bandwidth_hz": value}}, name="x")
         assert err.value.field == "actuators.wheel_current_bandwidth_hz" and "(0, 100000]" in str(err.value), err
+
+
+def test_stribeck_friction_raises_the_servos_coulomb_level_near_rest_only() -> None:
+    """Rhoban BAM's MX-64 "m2" identification: 0.056 N m Coulomb, 0.082 N m Stribeck at 1.12 rad/s, exponent 3."""
+    robot = PAPER.with_overrides(servo_coulomb=0.056, servo_stribeck=0.082, servo_viscous=0.0, wheel_viscous=0.0)
+    act = Actuators(robot, ActuatorConfig())
+    plain = Actuators(robot.with_overrides(servo_stribeck=0.0), ActuatorConfig())
+    slow, fast = [0.5] * 5, [5.0] * 5  # both far past the tanh's 0.05 rad/s
+    level = 0.056 + 0.082 * math.exp(-((0.5 / 1.12) ** 3))
+    np.testing.assert_allclose(act.friction(slow)[2:], [-level * math.tanh(0.5 / 0.05)] * 3, rtol=1e-12)
+    np.testing.assert_allclose(act.friction(fast)[2:], plain.friction(fast)[2:], rtol=1e-9)  # exp(-89): gone
+    assert act.friction(slow)[:2] == plain.friction(slow)[:2]  # the wheels have none
+    assert all(f == 0.0 for f in Actuators(robot, ActuatorConfig(coulomb=False)).friction(slow))  # off with Coulomb
+
+
+def test_a_negative_stribeck_friction_is_named() -> None:
+    from mm_description.errors import ConfigError
+
+    for field, value, allowed in (("servo_stribeck", -0.1, ">= 0"), ("servo_stribeck_velocity", 0.0, "> 0"),
+                                  ("servo_stribeck_exponent", -1.0, "> 0")):
+        with pytest.raises(ConfigError) as err:
+            PAPER.with_overrides(**{field: value})
+        assert err.value.field == field and allowed in str(err.value)
