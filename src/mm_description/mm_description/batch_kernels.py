@@ -162,7 +162,8 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
                         TRIG: Array, c: Array, s: Array, nu: Array, E_T: Array, tau: Array, A: Array,
                         b: Array) -> None:
     """The compiled kernel of :func:`mass_and_rhs`: the closed form's ``mass_and_bias`` (mm_description.closed_form)
-    and ``BatchModel.tau_bar``, their operations in their order, batch axis innermost."""
+    and ``BatchModel.tau_bar``, their operations in their order, batch axis innermost (each row's indices read
+    before its loop over the batch, so that the loop vectorizes)."""
     N = c.shape[1]
     B = np.empty((3, 3, 2, N))  # c^a s^b of each angle (closed_form._powers)
     for j in range(3):
@@ -170,55 +171,65 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
             B[j, 0, 0, n] = 1.0
     for a in range(1, 3):
         for j in range(3):
+            prev, row, cj = B[j, a - 1, 0], B[j, a, 0], c[j]
             for n in range(N):
-                B[j, a, 0, n] = B[j, a - 1, 0, n] * c[j, n]
+                row[n] = prev[n] * cj[n]
     for j in range(3):
         for a in range(3):
+            prev, row, sj = B[j, a, 0], B[j, a, 1], s[j]
             for n in range(N):
-                B[j, a, 1, n] = B[j, a, 0, n] * s[j, n]
+                row[n] = prev[n] * sj[n]
     n_trig = TRIG.shape[1]
     T = np.empty((n_trig, N))  # the trigonometric monomials (closed_form._trig)
     for m in range(n_trig):
+        b0, b1, b2 = B[0, TRIG[0, m], TRIG[1, m]], B[1, TRIG[2, m], TRIG[3, m]], B[2, TRIG[4, m], TRIG[5, m]]
+        row = T[m]
         for n in range(N):
-            T[m, n] = (B[0, TRIG[0, m], TRIG[1, m], n] * B[1, TRIG[2, m], TRIG[3, m], n]
-                       * B[2, TRIG[4, m], TRIG[5, m], n])
+            row[n] = b0[n] * b1[n] * b2[n]
     n_nu = nu.shape[0]
     U = np.empty((1 + n_nu + n_nu * (n_nu + 1) // 2, N))  # 1, nu, nu_i nu_j for i <= j (closed_form._nu)
     for n in range(N):
         U[0, n] = 1.0
     for i in range(n_nu):
+        row, nu_i = U[1 + i], nu[i]
         for n in range(N):
-            U[1 + i, n] = nu[i, n]
-    row = 1 + n_nu
+            row[n] = nu_i[n]
+    k = 1 + n_nu
     for i in range(n_nu):
         for j in range(i, n_nu):
+            row, nu_i, nu_j = U[k], nu[i], nu[j]
             for n in range(N):
-                U[row, n] = nu[i, n] * nu[j, n]
-            row += 1
+                row[n] = nu_i[n] * nu_j[n]
+            k += 1
     X = np.empty((M_T.shape[0], N))
     for p in range(M_T.shape[0]):
+        row, t, u = X[p], T[M_T[p]], U[M_U[p]]
         for n in range(N):
-            X[p, n] = T[M_T[p], n] * U[M_U[p], n]
+            row[n] = t[n] * u[n]
     M = np.empty((W_M.shape[0], N))
     _contract_loops(W_M, X, M)
     X = np.empty((H_T.shape[0], N))
     for p in range(H_T.shape[0]):
+        row, t, u = X[p], T[H_T[p]], U[H_U[p]]
         for n in range(N):
-            X[p, n] = T[H_T[p], n] * U[H_U[p], n]
+            row[n] = t[n] * u[n]
     h = np.empty((W_h.shape[0], N))
     _contract_loops(W_h, X, h)
     size = b.shape[0]
     for i in range(size):
         for j in range(size):
+            row, m_row = A[i, j], M[M_INDEX[i * size + j]]
             for n in range(N):
-                A[i, j, n] = M[M_INDEX[i * size + j], n]
+                row[n] = m_row[n]
     wheels = E_T.shape[1]
     for i in range(wheels):  # S_f^T B tau: E^T tau_v on the platform rows (mat_vec), tau_r on the arm's
+        row, h_i = b[i], h[i]
         for n in range(N):
-            b[i, n] = (E_T[n, i, 0] * tau[0, n] + E_T[n, i, 1] * tau[1, n]) - h[i, n]
+            row[n] = (E_T[n, i, 0] * tau[0, n] + E_T[n, i, 1] * tau[1, n]) - h_i[n]
     for i in range(wheels, size):
+        row, h_i, tau_i = b[i], h[i], tau[i]
         for n in range(N):
-            b[i, n] = tau[i, n] - h[i, n]
+            row[n] = tau_i[n] - h_i[n]
 
 
 @lru_cache(maxsize=1)
