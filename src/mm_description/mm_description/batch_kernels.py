@@ -130,32 +130,59 @@ def _cholesky_numpy(A: Array, b: Array) -> Array:
 
 
 def _cholesky_loops(A: Array, b: Array, x: Array) -> None:
-    """The compiled kernel's body: :func:`_cholesky_numpy`'s operations, in its order, one sample at a time."""
+    """The compiled kernel's body: :func:`_cholesky_numpy`'s operations, in its order, each over the batch axis
+    (innermost, so that the loops vectorize; each sample's arithmetic is its own)."""
     n, N = b.shape
-    L = np.empty((n, n))
-    y = np.empty(n)
-    for s in range(N):
-        for j in range(n):
-            d = A[j, j, s]
+    L = np.empty((n, n, N))
+    y = np.empty((n, N))
+    inv = np.empty(N)
+    for j in range(n):
+        diag = L[j, j]
+        a_jj = A[j, j]
+        for s in range(N):
+            diag[s] = a_jj[s]
+        for k in range(j):
+            l_jk = L[j, k]
+            for s in range(N):
+                diag[s] = diag[s] - l_jk[s] * l_jk[s]
+        for s in range(N):
+            diag[s] = np.sqrt(diag[s])
+            inv[s] = 1.0 / diag[s]
+        for i in range(j + 1, n):
+            e = L[i, j]
+            a_ij = A[i, j]
+            for s in range(N):
+                e[s] = a_ij[s]
             for k in range(j):
-                d = d - L[j, k] * L[j, k]
-            L[j, j] = np.sqrt(d)
-            inv = 1.0 / L[j, j]
-            for i in range(j + 1, n):
-                e = A[i, j, s]
-                for k in range(j):
-                    e = e - L[i, k] * L[j, k]
-                L[i, j] = e * inv
-        for i in range(n):
-            e = b[i, s]
-            for k in range(i):
-                e = e - L[i, k] * y[k]
-            y[i] = e / L[i, i]
-        for i in range(n - 1, -1, -1):
-            e = y[i]
-            for k in range(i + 1, n):
-                e = e - L[k, i] * x[k, s]
-            x[i, s] = e / L[i, i]
+                l_ik, l_jk = L[i, k], L[j, k]
+                for s in range(N):
+                    e[s] = e[s] - l_ik[s] * l_jk[s]
+            for s in range(N):
+                e[s] = e[s] * inv[s]
+    for i in range(n):
+        e = y[i]
+        b_i = b[i]
+        for s in range(N):
+            e[s] = b_i[s]
+        for k in range(i):
+            l_ik, y_k = L[i, k], y[k]
+            for s in range(N):
+                e[s] = e[s] - l_ik[s] * y_k[s]
+        l_ii = L[i, i]
+        for s in range(N):
+            e[s] = e[s] / l_ii[s]
+    for i in range(n - 1, -1, -1):
+        e = x[i]
+        y_i = y[i]
+        for s in range(N):
+            e[s] = y_i[s]
+        for k in range(i + 1, n):
+            l_ki, x_k = L[k, i], x[k]
+            for s in range(N):
+                e[s] = e[s] - l_ki[s] * x_k[s]
+        l_ii = L[i, i]
+        for s in range(N):
+            e[s] = e[s] / l_ii[s]
 
 
 def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h: Array, H_T: Array, H_U: Array,
