@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_description.batch_kernels import cholesky_solve, mass_and_rhs, mat_vec
+from mm_description.batch_kernels import cholesky_solve, mass_and_rhs, mat_vec, rk4_step
 from mm_description.dynamics import M_R, N_NU, V_DIM, Model
 from mm_description.params import PAPER
 from mm_description.topics import ARM_JOINTS, WHEEL_JOINTS
@@ -197,6 +197,10 @@ class BatchModel:
         self._iv_arm = list(lay.iv_arm)
         self.Q = np.stack([m.Q for m in self.models])  # (N, nv, 5)
         self._E_T = np.ascontiguousarray(np.swapaxes(self.Q[:, self._iv_wheels, :V_DIM], 1, 2))  # (N, 2, 2)
+        p = [m.params for m in self.models]
+        self._d = np.array([x.d for x in p])
+        self._inv_r = np.array([1.0 / x.r for x in p])
+        self._L_r = np.array([x.L / x.r for x in p])
 
     def _inputs(self, q_r: Array, nu: Array) -> tuple[Array, tuple[Array, ...], Array, Array, Array]:
         q_r_T = np.ascontiguousarray(np.asarray(q_r, dtype=float).reshape(self.n, M_R).T)
@@ -218,6 +222,13 @@ class BatchModel:
         out[:, :V_DIM] = mat_vec(self._E_T, tau[:, :V_DIM])
         out[:, V_DIM:] = tau[:, V_DIM:]
         return out
+
+    def rk4_step(self, q: Array, nu: Array, theta: Array, tau: Array, h: float) -> tuple[Array, Array, Array] | None:
+        """One classical RK4 step of h [s] of q = [x, y, phi, q_r] (6, N), nu (5, N) and the wheel angles theta
+        (2, N) (batch axis last) under the joint torques `tau` (5, N) [N m] held over it, in one compiled call
+        (:func:`mm_description.batch_kernels.rk4_step`): q_dot = S_f nu, nu_dot of :meth:`forward_dynamics`,
+        theta_dot = E V. None when the kernels are not compiled (the caller steps with numpy)."""
+        return rk4_step(self._cf, self._K, self._E_T, self._d, self._inv_r, self._L_r, q, nu, theta, tau, h)
 
     def forward_dynamics(self, q_r: Array, nu: Array, tau: Array) -> Array:
         """nu_dot (N, 5) of eq. 9, M_bar nu_dot = S_f^T B tau - C_bar nu - G_bar (the constraint force drops out),

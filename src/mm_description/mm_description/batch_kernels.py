@@ -6,9 +6,10 @@ a study's table with the number of workers. Here every sum runs over its terms i
 alone, so a sample gives the same bits in a batch of 1 or of 1,000 (src/mm_bringup/test/test_study_batch.py).
 
 :func:`contract`, the closed form's inner product (mm_description.closed_form), :func:`mass_and_rhs`, the whole
-closed form of the forward dynamics' M_bar and right-hand side in one call, and :func:`cholesky_solve`, its 5x5
-solve, are compiled with numba on first use when it is importable (``MM_NUMBA=0`` turns it off); each numpy
-fallback does the same operations in the same order, so both give the same numbers
+closed form of the forward dynamics' M_bar and right-hand side in one call, :func:`cholesky_solve`, its 5x5
+solve, and :func:`rk4_step`, a whole RK4 step of the batched plant, are compiled with numba on first use when it
+is importable (``MM_NUMBA=0`` turns it off); each numpy fallback does the same operations in the same order, so
+both give the same numbers
 (src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five terms per entry: numpy, whose
 per-call cost at that size is below a compiled call's.
 """
@@ -281,6 +282,89 @@ def mass_and_rhs(closed_form: ModuleType, K: Mapping[str, Array], c: Array, s: A
     kernel(K["M"], closed_form.M_T, closed_form.M_U, closed_form.M_INDEX, K["h"], closed_form.H_T, closed_form.H_U,
            closed_form.TRIG, c, s, nu, E_T, tau, A, b)
     return A, b
+
+
+def _rk4_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h: Array, H_T: Array, H_U: Array, TRIG: Array,
+               E_T: Array, d: Array, inv_r: Array, L_r: Array, q: Array, nu: Array, theta: Array, tau: Array, h: float,
+               q_out: Array, nu_out: Array, theta_out: Array) -> None:
+    """The compiled kernel of :func:`rk4_step`: the batched plant's classical RK4 step (mm_sim.batched_plant), its
+    operations in its order, batch axis innermost; the stages' accelerations by :func:`_mass_and_rhs_loops` and
+    :func:`_cholesky_loops`."""
+    N = q.shape[1]
+    kq = np.empty((4, 6, N))
+    knu = np.empty((4, 5, N))
+    kth = np.empty((4, 2, N))
+    qs, nus = np.empty((6, N)), np.empty((5, N))
+    c, s = np.empty((3, N)), np.empty((3, N))
+    A, b = np.empty((5, 5, N)), np.empty((5, N))
+    half_h = 0.5 * h
+    for stage in range(4):
+        if stage == 0:
+            for i in range(6):
+                for n in range(N):
+                    qs[i, n] = q[i, n]
+            for i in range(5):
+                for n in range(N):
+                    nus[i, n] = nu[i, n]
+        else:
+            step = h if stage == 3 else half_h
+            for i in range(6):
+                row, q_i, k_i = qs[i], q[i], kq[stage - 1, i]
+                for n in range(N):
+                    row[n] = q_i[n] + step * k_i[n]
+            for i in range(5):
+                row, nu_i, k_i = nus[i], nu[i], knu[stage - 1, i]
+                for n in range(N):
+                    row[n] = nu_i[n] + step * k_i[n]
+        v, w = nus[0], nus[1]
+        for n in range(N):  # q_dot = [S(phi) V, q_r_dot] (BatchModelPlant.q_dot)
+            cp, sp = np.cos(qs[2, n]), np.sin(qs[2, n])
+            kq[stage, 0, n] = cp * v[n] - d[n] * sp * w[n]
+            kq[stage, 1, n] = sp * v[n] + d[n] * cp * w[n]
+            kq[stage, 2, n] = w[n]
+        for i in range(3):
+            row, nu_i = kq[stage, 3 + i], nus[2 + i]
+            for n in range(N):
+                row[n] = nu_i[n]
+            q_i, c_i, s_i = qs[3 + i], c[i], s[i]
+            for n in range(N):
+                c_i[n] = np.cos(q_i[n])
+                s_i[n] = np.sin(q_i[n])
+        _mass_and_rhs_loops(W_M, M_T, M_U, M_INDEX, W_h, H_T, H_U, TRIG, c, s, nus, E_T, tau, A, b)
+        _cholesky_loops(A, b, knu[stage])
+        for n in range(N):  # theta_dot = E V (BatchModelPlant.wheel_rates)
+            kth[stage, 0, n] = inv_r[n] * v[n] + L_r[n] * w[n]
+            kth[stage, 1, n] = inv_r[n] * v[n] - L_r[n] * w[n]
+    sixth = h / 6.0
+    for out, x, k, rows in ((q_out, q, kq, 6), (nu_out, nu, knu, 5), (theta_out, theta, kth, 2)):
+        for i in range(rows):
+            for n in range(N):
+                out[i, n] = x[i, n] + sixth * (k[0, i, n] + 2.0 * k[1, i, n] + 2.0 * k[2, i, n] + k[3, i, n])
+
+
+@lru_cache(maxsize=1)
+def compiled_rk4() -> Callable[..., None] | None:
+    """The compiled kernel of :func:`rk4_step`, or None (:func:`_compiled`); it calls the compiled kernels above."""
+    fused, cholesky = compiled_mass_and_rhs(), compiled_cholesky()
+    if fused is None or cholesky is None:
+        return None
+    return _compiled(_rk4_loops, _mass_and_rhs_loops=fused, _cholesky_loops=cholesky)
+
+
+def rk4_step(closed_form: ModuleType, K: Mapping[str, Array], E_T: Array, d: Array, inv_r: Array, L_r: Array,
+             q: Array, nu: Array, theta: Array, tau: Array, h: float) -> tuple[Array, Array, Array] | None:
+    """One classical RK4 step of h [s] of the batched exact-model plant in one compiled call, or None when it is
+    not compiled: (q (6, N), nu (5, N), theta (2, N)) after it from q, nu, theta (batch axis last) under the joint
+    torques `tau` (5, N) [N m] held over the step. `d`, `inv_r`, `L_r` (N,): d [m], 1 / r [1/m], L / r; the rest as
+    :func:`mass_and_rhs`. The same numbers as mm_sim.batched_plant's numpy step bit for bit
+    (src/mm_sim/test/test_batched_plant.py)."""
+    kernel = compiled_rk4()
+    if kernel is None:
+        return None
+    out = np.empty_like(q), np.empty_like(nu), np.empty_like(theta)
+    kernel(K["M"], closed_form.M_T, closed_form.M_U, closed_form.M_INDEX, K["h"], closed_form.H_T, closed_form.H_U,
+           closed_form.TRIG, E_T, d, inv_r, L_r, q, nu, theta, tau, float(h), *out)
+    return out
 
 
 def cholesky_solve(A: Array, b: Array) -> Array:

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mm_description.batch_dynamics import BatchModel
+from mm_description.batch_kernels import compiled_rk4
 from mm_description.dynamics import Model
 from mm_description.params import RobotParams
 from mm_sim.actuators import N_ACTUATORS, N_SERVOS, N_WHEELS, current_lag, rolling_torque
@@ -118,11 +119,14 @@ class BatchModelPlant:
 
     State (axis 0 the sample): q (N, 6), nu = [v, w, q_r_dot] (N, 5), wheel angles (N, 2), the motor torques of
     the last physics step (N, 5). `physics_dt`: RK4 step [s], as :class:`mm_sim.model_plant.ModelPlant`.
+    `compiled`: step with the compiled RK4 kernel when numba is importable (the same bits as the numpy step).
     """
 
     def __init__(self, params: Sequence[RobotParams], actuators: Sequence[ActuatorConfig], *,
-                 physics_dt: float = 1.0 / 2000.0) -> None:
+                 physics_dt: float = 1.0 / 2000.0, compiled: bool = True) -> None:
         self.params = list(params)
+        #: Whether each physics step is one compiled call (:meth:`BatchModel.rk4_step`; numba importable), or numpy.
+        self.compiled = bool(compiled) and compiled_rk4() is not None
         self.n = len(self.params)
         self.physics_dt = float(physics_dt)
         models: dict[tuple[RobotParams, bool], Model] = {}  # samples of one robot share its (read-only) Model
@@ -167,6 +171,17 @@ class BatchModelPlant:
         tau_cmd = np.concatenate((np.asarray(tau_wheels, float).reshape(self.n, 2),
                                   np.asarray(tau_arm, float).reshape(self.n, 3)), axis=1)
         h = self.physics_dt
+        if self.compiled:  # the same steps, each one compiled call (BatchModel.rk4_step), state batch axis last
+            q_T, nu_T, th_T = (np.ascontiguousarray(x.T) for x in (self.q, self.nu, self.theta))
+            for _ in range(n):
+                nu = nu_T.T
+                self.tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, np.concatenate((self.wheel_rates(nu),
+                                                                                             nu[:, 2:]), axis=1))
+                q_T, nu_T, th_T = self.model.rk4_step(q_T, nu_T, th_T, np.ascontiguousarray(tau_joint.T), h)
+                self.k += 1
+            self.q, self.nu, self.theta = (np.ascontiguousarray(x.T) for x in (q_T, nu_T, th_T))
+            self.t = self.k * h
+            return
         for _ in range(n):
             q, nu, th = self.q, self.nu, self.theta
             self.tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, np.concatenate((self.wheel_rates(nu),

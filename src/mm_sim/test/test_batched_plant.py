@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import fields
 
 import numpy as np
+import pytest
 
 from mm_description.params import PAPER
 from mm_sim.actuators import Actuators
@@ -74,3 +75,20 @@ def test_the_batch_records_hold_the_fields_of_the_scalar_ones() -> None:
 
     assert names(BatchTruth) == [n for n in names(Truth) if n not in ("t", "lateral_speed")]
     assert names(BatchMeasurement) == [n for n in names(Measurement) if n != "wheel_counts"]
+
+
+def test_the_compiled_step_is_the_numpy_step_bit_for_bit() -> None:
+    compiled = BatchModelPlant(ROBOTS, CONFIGS, physics_dt=PHYSICS_DT)
+    if not compiled.compiled:
+        pytest.skip("numba is not importable (or MM_NUMBA=0)")
+    plain = BatchModelPlant(ROBOTS, CONFIGS, physics_dt=PHYSICS_DT, compiled=False)
+    q0, nu0 = RNG.uniform(-1.0, 1.0, (len(ROBOTS), 6)), RNG.normal(0.0, 0.3, (len(ROBOTS), 5))
+    for plant in (compiled, plain):
+        plant.reset(q0, nu0)
+    for _ in range(10):
+        tau = RNG.normal(0.0, 2.0, (len(ROBOTS), 5))
+        for plant in (compiled, plain):
+            plant.step(tau[:, :2], tau[:, 2:], 1.0 / 500.0)
+    for name in ("q", "nu", "theta", "tau_m", "saturations"):
+        assert getattr(compiled, name).tobytes() == getattr(plain, name).tobytes(), name
+    assert compiled.t == plain.t
