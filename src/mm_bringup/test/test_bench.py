@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -64,6 +65,50 @@ def test_study_rows_time_the_same_samples_bare_and_on_ray() -> None:
 
     t = bench_study(2, 0.1, workers=(1,))
     assert t.samples == 2 and t.bare_s > 0.0 and t.ray_s[1] > 0.0 and t.start_s[1] > 0.0
+
+
+def test_batched_rows_name_each_paper_controller_and_hold_finite_figures() -> None:
+    from mm_bringup.analysis.tracking import paper_law
+    from mm_bringup.bench.table import target
+    from mm_bringup.study.batch import batched_bench_rows
+
+    proposed, baseline = paper_law("proposed"), paper_law("baseline")
+    rows = batched_bench_rows((1, 2), duration=0.02, repeats=1)
+    assert [r["name"] for r in rows] == [f"study.scalar_tick:{proposed}", f"study.batched_tick:{proposed}.N1",
+                                         f"study.batched_tick:{proposed}.N2", f"study.scalar_tick:{baseline}",
+                                         f"study.batched_tick:{baseline}.N2"]
+    assert all(math.isfinite(r["value"]) and r["value"] > 0 for r in rows)
+    assert all(math.isfinite(r["ratio"]) for r in rows if "batched" in r["name"])
+    assert target(f"study.batched_tick:{baseline}.N256", None, 60.0) == ">= 50 x cheaper: met"
+    assert target(f"study.batched_tick:{baseline}.N2", None, 60.0) == ""
+
+
+def test_batched_ray_timing_runs_the_same_batches_bare_and_on_ray() -> None:
+    from mm_bringup.analysis.tracking import paper_law
+    from mm_bringup.bench.study import bench_batched_ray
+
+    t = bench_batched_ray(2, 0.05, workers=(1,))
+    assert t.controller == paper_law("proposed") and t.batches == 2 and t.size == 2
+    assert t.bare_s > 0.0 and t.ray_s[1] > 0.0 and t.start_s[1] > 0.0
+    assert sorted(t.loop_s) == [0, 1] and all(v > 0.0 for v in t.loop_s.values())
+
+
+def test_batched_ray_rows_are_named_and_carry_their_targets(monkeypatch) -> None:  # noqa: ANN001
+    import mm_bringup.bench.rows as bench_rows
+    import mm_bringup.bench.study as bench_study
+    from mm_bringup.bench import Bench, BenchOptions
+
+    timing = bench_study.BatchedRayTiming(controller="c", batches=2, size=4, duration_s=0.5, bare_s=2.0,
+                                          ray_s={1: 2.1, 2: 1.1}, start_s={1: 1.0, 2: 1.0},
+                                          loop_s={0: 1.5, 1: 1.6, 2: 1.7})
+    monkeypatch.setattr(bench_study, "bench_batched_ray", lambda *a, **k: timing)
+    added = []
+    bench_rows.batched_ray_rows(Bench(options=BenchOptions(quick=True), add=lambda *a, **k: added.append((a, k)),
+                                      out=Path(".")))
+    assert [a[0] for a, _ in added] == ["study:batched bare", "study:batched ray 1 worker",
+                                        "study:batched ray 2 workers"]
+    assert [round(k.get("target_value", math.nan), 6) for _, k in added[1:]] == [5.0, round(100 * 2.1 / 2.2, 6)]
+    assert all(math.isfinite(a[2]) and a[2] > 0 for a, _ in added)
 
 
 def test_the_scale_row_runs_the_shipped_study_end_to_end() -> None:

@@ -17,7 +17,9 @@ the core count and the git commit); the groups are the functions of :data:`rows.
   in-process;
 - ``analysis``: ``mm analyze`` on the graph's bag at the default rate [messages/s], its two paths, and per machine;
 - ``study``: the same study samples bare and on Ray with 1 and 2 workers; the batched engine's cost per
-  robot-tick; ``study:paper_box_1000``, the shipped paper_box study end to end on two workers, extrapolated;
+  robot-tick for each paper controller against the scalar engine's, and the forward dynamics' share of it
+  (its floor); the same batches bare and on Ray with 1 and 2 workers; ``study:paper_box_1000``, the shipped
+  paper_box study end to end on two workers, extrapolated;
 - ``realtime``: the graph in real-time mode (both transports).
 
 Real-time factor (RTF) = sim seconds per wall second. Targets are figures or ratios of the same run

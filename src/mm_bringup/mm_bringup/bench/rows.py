@@ -177,8 +177,50 @@ def analysis_rows(b: Bench) -> None:
         _analysis_rows(bench_analysis(bag, b.out / "analysis"), bag, b.add)
 
 
+def batched_tick_rows(b: Bench) -> None:
+    """The batched engine's cost per robot-tick against the scalar engine's, each paper controller on the paper
+    hardware with radio loss (:func:`mm_bringup.study.batch.batched_bench_rows`); the target: the ratio at N = 256."""
+    from mm_bringup.study.batch import batched_bench_rows
+
+    quick = b.options.quick
+    for r in batched_bench_rows((1, 4) if quick else (1, 16, 256), duration=0.1 if quick else 0.4,
+                                repeats=1 if quick else 2):
+        b.add(r["name"], None, r["value"], r["unit"], r["detail"], target_value=r.get("ratio"))
+
+
+def batched_ray_rows(b: Bench) -> None:
+    """The same batches of the batched engine bare and on Ray with 1 and 2 workers, one batch a task
+    (:func:`mm_bringup.bench.study.bench_batched_ray`), in wall time."""
+    from mm_bringup.bench.study import bench_batched_ray
+    from mm_bringup.study.batch import BENCH_LOSS
+
+    o = b.options
+    t = bench_batched_ray(4 if o.quick else 128, 0.5 if o.quick else o.study_s)
+    samples = t.batches * t.size
+    per = t.bare_s / t.batches
+    b.add("study:batched bare", None, samples / t.bare_s, "samples/s",
+          f"{t.batches} batches of {t.size} samples of {t.duration_s:g} s ({t.controller}, exact model, paper "
+          f"hardware, {100 * BENCH_LOSS:g} % loss on both links) one after the other in one process, each the "
+          f"runner's batch task (BatchLoop and metrics): {per:.2f} s wall each (the BatchLoop "
+          f"{t.loop_s[0] / t.batches:.2f} s), {samples * t.duration_s / t.bare_s:.1f} robot-s per wall s")
+    for n, wall in t.ray_s.items():
+        overhead = 100.0 * (wall * n / t.batches - per) / per
+        rate = samples / wall
+        detail = (f"wall clock; {rate * t.duration_s:.1f} robot-s per wall s; {wall * n / t.batches:.2f} worker-s "
+                  f"per batch (the BatchLoop {t.loop_s[n] / t.batches:.2f} s), {overhead:+.1f} % against bare; "
+                  f"ray.init {t.start_s[n]:.1f} s (not counted)")
+        if n == 1:
+            b.add("study:batched ray 1 worker", None, rate, "samples/s", detail, target_value=overhead)
+        else:
+            scaling = 100.0 * rate / (n * samples / t.ray_s[1]) if 1 in t.ray_s else float("nan")
+            b.add(f"study:batched ray {n} workers", None, rate, "samples/s",
+                  f"scaling from 1 worker {scaling:.0f} %; " + detail, target_value=scaling)
+
+
 def study_rows(b: Bench) -> None:
-    """The same study samples bare and on Ray with 1 and 2 workers."""
+    """The same study samples bare and on Ray with 1 and 2 workers (PyBullet, one sample a task); the batched
+    engine's tick against the scalar one (:func:`batched_tick_rows`) and its batches bare and on Ray
+    (:func:`batched_ray_rows`); the shipped study end to end."""
     o = b.options
     if o.study_samples <= 0:
         return
@@ -199,9 +241,8 @@ def study_rows(b: Bench) -> None:
             b.add(f"study:ray {n} workers", None, rate, "samples/s",
                   f"scaling from 1 worker {scaling:.0f} %; " + detail,
                   target_value=scaling)
-    from mm_bringup.study.batch import batched_bench_rows  # the batched engine's own rows
-    for r in batched_bench_rows(duration=0.1 if o.quick else 0.4):
-        b.add(r["name"], None, r["value"], r["unit"], r["detail"])
+    batched_tick_rows(b)
+    batched_ray_rows(b)
     from mm_bringup.bench.study import SCALE_STUDY, SCALE_TARGET_SAMPLES, bench_study_scale
     n = min(o.scale_samples, 4) if o.quick else o.scale_samples
     if n > 0:

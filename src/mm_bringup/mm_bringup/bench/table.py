@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import math
 import os
@@ -21,7 +22,8 @@ DEFAULT_RATE = BridgeConfig.control_rate_hz
 #: The bench's control rates [Hz]: the default and the rate of the simulation's earlier figures.
 RATES: tuple[float, ...] = (DEFAULT_RATE, 500.0)
 
-#: Targets, keyed by row name and rate (None: any rate): (comparison, value, unit).
+#: Targets, keyed by row name and rate (None: any rate): (comparison, value, unit). A name with ``*`` is a
+#: pattern (fnmatch) for rows named after each controller; an exact name comes first.
 TARGETS: dict[tuple[str, float | None], tuple[str, float, str]] = {
     ("graph", 500.0): (">=", 2.0, "RTF"),
     ("graph", 1000.0): (">=", 1.0, "RTF"),
@@ -32,6 +34,9 @@ TARGETS: dict[tuple[str, float | None], tuple[str, float, str]] = {
     ("analysis", None): (">=", 100_000.0, "msg/s"),
     ("study:ray 1 worker", None): ("<=", 5.0, "% overhead"),
     ("study:ray 2 workers", None): (">=", 90.0, "% scaling"),
+    ("study.batched_tick:*.N256", None): (">=", 50.0, "x cheaper"),
+    ("study:batched ray 1 worker", None): ("<=", 5.0, "% overhead"),
+    ("study:batched ray 2 workers", None): (">=", 90.0, "% scaling"),
     ("study:paper_box_1000", None): ("<=", 600.0, "s"),
 }
 
@@ -111,7 +116,12 @@ def machine_workloads() -> dict[str, float]:
 
 
 def target(name: str, rate: float | None, value: float) -> str:
+    """The target text of row `name` at `rate` whose compared figure is `value` (:data:`TARGETS`), e.g.
+    ``>= 90 % scaling: met``; '' for a row without a target."""
     spec = TARGETS.get((name, rate)) or TARGETS.get((name, None))
+    if spec is None:
+        spec = next((s for (pattern, r), s in TARGETS.items()
+                     if "*" in pattern and r in (rate, None) and fnmatch.fnmatchcase(name, pattern)), None)
     if spec is None:
         return ""
     op, bound, unit = spec

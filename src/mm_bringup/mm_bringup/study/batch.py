@@ -34,7 +34,7 @@ from mm_control.registry import get as get_controller
 from mm_control.trajectory_file import load_trajectory
 from mm_description.batch_dynamics import BatchModel
 from mm_description.dynamics import Model
-from mm_description.params import as_dict
+from mm_description.params import PAPER, as_dict
 from mm_sim.batched_hardware import BatchMicrocontrollers, BatchTruth
 from mm_sim.batched_link import BatchRadio
 from mm_sim.batched_plant import BatchModelPlant
@@ -294,36 +294,104 @@ def run_samples(configs: Sequence[SampleConfig], *, root: str | Path | None = No
     return [loop.metrics(i, wall) for i in range(len(configs))]
 
 
-def batched_bench_rows(sizes: Sequence[int] = (1, 16, 256), *, duration: float = 0.1,
-                       repeats: int = 2) -> list[dict[str, Any]]:
-    """The cost of one robot-tick on the batched engine at each batch size in `sizes` and on the scalar engine
-    (:class:`mm_bringup.orchestration.inprocess.InProcessLoop`), both on the exact-model plant with the paper's
-    hardware, over `duration` [s] of the paper's trajectory; rows of name, value [us of CPU per robot-tick], unit,
-    detail.
+#: The radio's loss on each link of the bench's samples [probability per frame] (:func:`bench_configs`).
+BENCH_LOSS = 0.05
 
-    CPU time of this process (time.process_time), the least of `repeats` runs interleaved (scalar, then each
-    size): on a shared machine the wall clock also counts the time spent waiting for a core.
+
+def bench_configs(controller: str, n: int, duration: float, *, loss: float = BENCH_LOSS,
+                  first_seed: int = 0) -> list[SampleConfig]:
+    """`n` samples of `controller` as the bench times them: the exact-model plant, the ``paper`` hardware with
+    `loss` on both radio links (command and sensor), `duration` [s] of the paper's trajectory, sample i with
+    seed `first_seed` + i (its own draws of the loss)."""
+    link = {"command_loss": float(loss), "sensor_loss": float(loss)}
+    return [SampleConfig(controller=controller, hardware="paper", hardware_overrides={"link": link}, plant="model",
+                         duration=duration, seed=first_seed + i) for i in range(n)]
+
+
+def batched_bench_rows(sizes: Sequence[int] = (1, 16, 256), *, duration: float = 0.1, repeats: int = 2,
+                       controllers: Sequence[str] | None = None, loss: float = BENCH_LOSS) -> list[dict[str, Any]]:
+    """The cost of one robot-tick on the scalar engine (:func:`mm_bringup.study.engine.scalar_loop`, the
+    :class:`mm_bringup.orchestration.inprocess.InProcessLoop` of a study sample) and on :class:`BatchLoop`, for each
+    of `controllers` (default: the paper's proposed law and its baseline), on the samples of :func:`bench_configs`
+    (the scalar engine runs the first of them). Every size of `sizes` for the first controller, the largest for
+    the others. Rows of name, value [us of CPU per robot-tick], unit, detail and, for the batched rows, ratio (the
+    scalar tick over the batched one, "x cheaper").
+
+    CPU time of this process (time.process_time), the least of `repeats` runs interleaved (per controller: scalar,
+    then each size), over the robot-ticks run (a sample that diverges stops early); on a shared machine the wall
+    clock also counts the time spent waiting for a core.
     """
-    from mm_bringup.orchestration.inprocess import InProcessLoop  # noqa: PLC0415
+    from mm_bringup.analysis.tracking import paper_law  # noqa: PLC0415
 
+    names = tuple(controllers) if controllers is not None else (paper_law("proposed"), paper_law("baseline"))
+    largest = max(sizes)
+    plan = [(c, tuple(sizes) if i == 0 else (largest,)) for i, c in enumerate(names)]
     ticks = round(duration * SampleConfig().control_rate)
-    best: dict[int, float] = {}
-    for _ in range(max(1, int(repeats))):
-        loop = InProcessLoop(plant="model", record=True)
-        start = time.process_time()
-        loop.run(ticks)
-        best[0] = min(best.get(0, math.inf), (time.process_time() - start) / ticks * 1e6)
+    best: dict[tuple[str, int], float] = {}
+    diverged: dict[tuple[str, int], int] = {}
+    for controller, _ in plan:  # this process's imports and first calls (numba's kernels), not timed
+        warm = bench_configs(controller, 1, 2.0 / SampleConfig().control_rate, loss=loss)
+        BatchLoop(warm).run()
+        loop = scalar_loop(warm[0])[0]
+        loop.run(2)
         loop.close()
-        for n in sizes:
-            batch = BatchLoop([SampleConfig(plant="model", duration=duration) for _ in range(n)])
-            start = time.process_time()
-            batch.run()
-            best[n] = min(best.get(n, math.inf), (time.process_time() - start) / (ticks * n) * 1e6)
-    scalar_us = best.pop(0)
-    rows = [{"name": "study.scalar_tick", "value": scalar_us, "unit": "us CPU/robot-tick",
-             "detail": f"InProcessLoop, exact-model plant, {ticks} ticks, least of {repeats}"}]
-    for n, us in best.items():
-        rows.append({"name": f"study.batched_tick.N{n}", "value": us, "unit": "us CPU/robot-tick",
-                     "detail": f"BatchLoop of {n} samples, {ticks} ticks, least of {repeats}; {scalar_us / us:.1f}x "
-                               "cheaper than the scalar tick"})
+    for _ in range(max(1, int(repeats))):
+        for controller, ns in plan:
+            loop = scalar_loop(bench_configs(controller, 1, duration, loss=loss)[0])[0]
+            try:
+                start = time.process_time()
+                loop.run(ticks)
+                us = (time.process_time() - start) / ticks * 1e6
+            finally:
+                loop.close()
+            best[(controller, 0)] = min(best.get((controller, 0), math.inf), us)
+            for n in ns:
+                batch = BatchLoop(bench_configs(controller, n, duration, loss=loss))
+                start = time.process_time()
+                batch.run()
+                us = (time.process_time() - start) / max(1, int(batch.ticks_run.sum())) * 1e6
+                best[(controller, n)] = min(best.get((controller, n), math.inf), us)
+                diverged[(controller, n)] = sum(bool(r) for r in batch.reasons)
+    what = f"exact-model plant, paper hardware, {100 * loss:g} % loss on both links"
+    rows: list[dict[str, Any]] = []
+    for controller, ns in plan:
+        scalar_us = best[(controller, 0)]
+        rows.append({"name": f"study.scalar_tick:{controller}", "value": scalar_us, "unit": "us CPU/robot-tick",
+                     "detail": f"InProcessLoop of a study sample ({what}, seed 0), {ticks} ticks, least of "
+                               f"{repeats}"})
+        for n in ns:
+            us = best[(controller, n)]
+            stopped = diverged[(controller, n)]
+            seeds = "seed 0" if n == 1 else f"seeds 0-{n - 1}"
+            rows.append({"name": f"study.batched_tick:{controller}.N{n}", "value": us, "unit": "us CPU/robot-tick",
+                         "ratio": scalar_us / us,
+                         "detail": f"BatchLoop of {n} sample{'' if n == 1 else 's'} ({what}, {seeds}), {ticks} ticks, "
+                                   f"least of {repeats}{f', {stopped} diverged' if stopped else ''}; "
+                                   f"{scalar_us / us:.1f}x cheaper than study.scalar_tick:{controller}"})
+    rows.append(model_bound_row(largest, min(best[(c, 0)] for c, _ in plan), repeats=repeats))
     return rows
+
+
+def model_bound_row(n: int, scalar_us: float, *, repeats: int = 2, calls: int = 200) -> dict[str, Any]:
+    """The forward dynamics alone at batch size `n` (:meth:`BatchModel.forward_dynamics`, the closed form and the
+    Cholesky solve, on random states of the paper's robot) as CPU per robot-tick: one call's cost per sample
+    times the RK4 evaluations a tick takes (four per physics step) at the default rate. What the batched tick
+    cannot go below, so `scalar_us` [us] over it bounds the ratio of the batched tick to the scalar one."""
+    rate = SampleConfig().control_rate
+    physics_hz = plant_physics_rate_hz(PlantKind.MODEL, rate, InProcessLoop.physics_rate_hz)
+    evaluations = 4 * round(physics_hz / rate)
+    model = BatchModel([Model(PAPER)] * n)
+    rng = np.random.default_rng(0)
+    q_r, nu, tau = rng.uniform(-1.0, 1.0, (n, 3)), rng.normal(0.0, 0.3, (n, 5)), rng.normal(0.0, 1.0, (n, 5))
+    model.forward_dynamics(q_r, nu, tau)  # numba's first call
+    per_call = math.inf
+    for _ in range(max(1, int(repeats))):
+        start = time.process_time()
+        for _ in range(calls):
+            model.forward_dynamics(q_r, nu, tau)
+        per_call = min(per_call, (time.process_time() - start) / calls)
+    us = per_call / n * 1e6 * evaluations
+    return {"name": f"study.batched_model.N{n}", "value": us, "unit": "us CPU/robot-tick",
+            "detail": f"BatchModel.forward_dynamics of {n} samples, {per_call / n * 1e9:.0f} ns per sample a call, "
+                      f"{evaluations} calls a tick (RK4 at {physics_hz:g} Hz, {rate:g} Hz control): the floor of the "
+                      f"batched tick, which bounds its ratio to the scalar tick at {scalar_us / us:.0f}x"}
