@@ -76,9 +76,10 @@ def test_batched_rows_name_each_paper_controller_and_hold_finite_figures() -> No
     rows = batched_bench_rows((1, 2), duration=0.02, repeats=1)
     assert [r["name"] for r in rows] == [f"study.scalar_tick:{proposed}", f"study.batched_tick:{proposed}.N1",
                                          f"study.batched_tick:{proposed}.N2", f"study.scalar_tick:{baseline}",
-                                         f"study.batched_tick:{baseline}.N2"]
+                                         f"study.batched_tick:{baseline}.N2", "study.batched_model.N2"]
     assert all(math.isfinite(r["value"]) and r["value"] > 0 for r in rows)
-    assert all(math.isfinite(r["ratio"]) for r in rows if "batched" in r["name"])
+    assert all(math.isfinite(r["ratio"]) for r in rows if "batched_tick" in r["name"])
+    assert "16 calls a tick" in rows[-1]["detail"]  # RK4 at 500 Hz under the 125 Hz default: 4 steps of 4
     assert target(f"study.batched_tick:{baseline}.N256", None, 60.0) == ">= 50 x cheaper: met"
     assert target(f"study.batched_tick:{baseline}.N2", None, 60.0) == ""
 
