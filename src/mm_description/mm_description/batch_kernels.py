@@ -229,20 +229,14 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
             for n in range(N):
                 row[n] = nu_i[n] * nu_j[n]
             k += 1
-    X = np.empty((M_T.shape[0], N))
-    for p in range(M_T.shape[0]):
-        row, t, u = X[p], T[M_T[p]], U[M_U[p]]
-        for n in range(N):
-            row[n] = t[n] * u[n]
-    M = np.empty((W_M.shape[0], N))
-    _contract_loops(W_M, X, M)
-    X = np.empty((H_T.shape[0], N))
-    for p in range(H_T.shape[0]):
-        row, t, u = X[p], T[H_T[p]], U[H_U[p]]
-        for n in range(N):
-            row[n] = t[n] * u[n]
-    h = np.empty((W_h.shape[0], N))
-    _contract_loops(W_h, X, h)
+    M, h = np.empty((W_M.shape[0], N)), np.empty((W_h.shape[0], N))
+    for W, t_index, u_index, out in ((W_M, M_T, M_U, M), (W_h, H_T, H_U, h)):  # sum_p W[p] T_p U_p
+        X = np.empty((t_index.shape[0], N))
+        for p in range(t_index.shape[0]):
+            row, t, u = X[p], T[t_index[p]], U[u_index[p]]
+            for n in range(N):
+                row[n] = t[n] * u[n]
+        _contract_loops(W, X, out)
     size = b.shape[0]
     for i in range(size):
         for j in range(size):
