@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_description.batch_kernels import cholesky_solve, mass_and_rhs, mat_vec, rk4_step
+from mm_description.batch_kernels import cholesky_solve, mass_and_rhs, mat_vec, reduced_terms, rk4_step
 from mm_description.dynamics import M_R, N_NU, V_DIM, Model
 from mm_description.params import PAPER
 from mm_description.topics import ARM_JOINTS, WHEEL_JOINTS
@@ -210,7 +210,9 @@ class BatchModel:
     def terms(self, q_r: Array, nu: Array) -> BatchTerms:
         """([M_bar, C_bar] (N, 5, 10), G_bar (N, 5)) at the arm angles `q_r` (N, 3) [rad] and the admissible
         velocities `nu` (N, 5): for each sample what :attr:`ModelTerms.M_C_bar` and :attr:`ModelTerms.G_bar` hold."""
-        M_C_bar, G_bar = self._cf.reduced_terms(*self._inputs(q_r, nu))
+        P, K, c, s, nu_T = self._inputs(q_r, nu)
+        fused = reduced_terms(self._cf, K, c, s, nu_T)  # one compiled call, or the closed form in numpy
+        M_C_bar, G_bar = fused if fused is not None else self._cf.reduced_terms(P, K, c, s, nu_T)
         return BatchTerms(np.moveaxis(M_C_bar, -1, 0), G_bar.T)
 
     def tau_bar(self, tau: Array) -> Array:

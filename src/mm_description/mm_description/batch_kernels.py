@@ -186,14 +186,13 @@ def _cholesky_loops(A: Array, b: Array, x: Array) -> None:
             e[s] = e[s] / l_ii[s]
 
 
-def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h: Array, H_T: Array, H_U: Array,
-                        TRIG: Array, c: Array, s: Array, nu: Array, E_T: Array, tau: Array, A: Array,
-                        b: Array) -> None:
-    """The compiled kernel of :func:`mass_and_rhs`: the closed form's ``mass_and_bias`` (mm_description.closed_form)
-    and ``BatchModel.tau_bar``, their operations in their order, batch axis innermost (each row's indices read
-    before its loop over the batch, so that the loop vectorizes)."""
+def _monomials_loops(TRIG: Array, c: Array, s: Array, nu: Array, T: Array, U: Array) -> None:
+    """The closed form's monomials into T (n_trig, N) and U (21, N): the trigonometric ones from the arm angles'
+    cosines `c` and sines `s` (closed_form._powers, _trig) and 1, nu, nu_i nu_j for i <= j (closed_form._nu), in
+    their order, batch axis innermost (each row's indices read before its loop over the batch, so that the loop
+    vectorizes)."""
     N = c.shape[1]
-    B = np.empty((3, 3, 2, N))  # c^a s^b of each angle (closed_form._powers)
+    B = np.empty((3, 3, 2, N))  # c^a s^b of each angle
     for j in range(3):
         for n in range(N):
             B[j, 0, 0, n] = 1.0
@@ -207,15 +206,12 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
             prev, row, sj = B[j, a, 0], B[j, a, 1], s[j]
             for n in range(N):
                 row[n] = prev[n] * sj[n]
-    n_trig = TRIG.shape[1]
-    T = np.empty((n_trig, N))  # the trigonometric monomials (closed_form._trig)
-    for m in range(n_trig):
+    for m in range(TRIG.shape[1]):
         b0, b1, b2 = B[0, TRIG[0, m], TRIG[1, m]], B[1, TRIG[2, m], TRIG[3, m]], B[2, TRIG[4, m], TRIG[5, m]]
         row = T[m]
         for n in range(N):
             row[n] = b0[n] * b1[n] * b2[n]
     n_nu = nu.shape[0]
-    U = np.empty((1 + n_nu + n_nu * (n_nu + 1) // 2, N))  # 1, nu, nu_i nu_j for i <= j (closed_form._nu)
     for n in range(N):
         U[0, n] = 1.0
     for i in range(n_nu):
@@ -229,14 +225,30 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
             for n in range(N):
                 row[n] = nu_i[n] * nu_j[n]
             k += 1
+
+
+def _polynomial_loops(W: Array, t_index: Array, u_index: Array, T: Array, U: Array, out: Array) -> None:
+    """out (K, N) = sum_p W[:, p] T[t_index[p]] U[u_index[p]] (the closed form's ``contract(W, T[..] * U[..])``)."""
+    N = T.shape[1]
+    X = np.empty((t_index.shape[0], N))
+    for p in range(t_index.shape[0]):
+        row, t, u = X[p], T[t_index[p]], U[u_index[p]]
+        for n in range(N):
+            row[n] = t[n] * u[n]
+    _contract_loops(W, X, out)
+
+
+def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h: Array, H_T: Array, H_U: Array,
+                        TRIG: Array, c: Array, s: Array, nu: Array, E_T: Array, tau: Array, A: Array,
+                        b: Array) -> None:
+    """The compiled kernel of :func:`mass_and_rhs`: the closed form's ``mass_and_bias`` (mm_description.closed_form)
+    and ``BatchModel.tau_bar``, their operations in their order, batch axis innermost."""
+    N = c.shape[1]
+    T, U = np.empty((TRIG.shape[1], N)), np.empty((1 + nu.shape[0] * (nu.shape[0] + 3) // 2, N))
+    _monomials_loops(TRIG, c, s, nu, T, U)
     M, h = np.empty((W_M.shape[0], N)), np.empty((W_h.shape[0], N))
-    for W, t_index, u_index, out in ((W_M, M_T, M_U, M), (W_h, H_T, H_U, h)):  # sum_p W[p] T_p U_p
-        X = np.empty((t_index.shape[0], N))
-        for p in range(t_index.shape[0]):
-            row, t, u = X[p], T[t_index[p]], U[u_index[p]]
-            for n in range(N):
-                row[n] = t[n] * u[n]
-        _contract_loops(W, X, out)
+    _polynomial_loops(W_M, M_T, M_U, T, U, M)
+    _polynomial_loops(W_h, H_T, H_U, T, U, h)
     size = b.shape[0]
     for i in range(size):
         for j in range(size):
@@ -254,11 +266,68 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
             row[n] = tau_i[n] - h_i[n]
 
 
+
+
+def _reduced_terms_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_C: Array, C_T: Array, C_U: Array,
+                         W_G: Array, G_T: Array, G_U: Array, TRIG: Array, c: Array, s: Array, nu: Array,
+                         M_C: Array, G: Array) -> None:
+    """The compiled kernel of :func:`reduced_terms`: the closed form's ``reduced_terms``, its operations in its
+    order, batch axis innermost."""
+    N = c.shape[1]
+    T, U = np.empty((TRIG.shape[1], N)), np.empty((1 + nu.shape[0] * (nu.shape[0] + 3) // 2, N))
+    _monomials_loops(TRIG, c, s, nu, T, U)
+    M, C = np.empty((W_M.shape[0], N)), np.empty((W_C.shape[0], N))
+    _polynomial_loops(W_M, M_T, M_U, T, U, M)
+    _polynomial_loops(W_C, C_T, C_U, T, U, C)
+    _polynomial_loops(W_G, G_T, G_U, T, U, G)
+    size = G.shape[0]
+    for i in range(size):
+        for j in range(size):
+            row, m_row, c_row = M_C[i, j], M[M_INDEX[i * size + j]], C[i * size + j]
+            for n in range(N):
+                row[n] = m_row[n]
+            row = M_C[i, size + j]
+            for n in range(N):
+                row[n] = c_row[n]
+
+
+@lru_cache(maxsize=1)
+def _compiled_parts() -> dict[str, Callable[..., None]] | None:
+    """The compiled monomials and polynomials the closed form's kernels call, or None (:func:`_compiled`)."""
+    contract_kernel = compiled_contract()
+    if contract_kernel is None:
+        return None
+    return {"_monomials_loops": _compiled(_monomials_loops),
+            "_polynomial_loops": _compiled(_polynomial_loops, _contract_loops=contract_kernel)}
+
+
 @lru_cache(maxsize=1)
 def compiled_mass_and_rhs() -> Callable[..., None] | None:
-    """The compiled kernel of :func:`mass_and_rhs`, or None (:func:`_compiled`); it calls the compiled contraction."""
-    contract_kernel = compiled_contract()
-    return None if contract_kernel is None else _compiled(_mass_and_rhs_loops, _contract_loops=contract_kernel)
+    """The compiled kernel of :func:`mass_and_rhs`, or None (:func:`_compiled`)."""
+    parts = _compiled_parts()
+    return None if parts is None else _compiled(_mass_and_rhs_loops, **parts)
+
+
+@lru_cache(maxsize=1)
+def compiled_reduced_terms() -> Callable[..., None] | None:
+    """The compiled kernel of :func:`reduced_terms`, or None (:func:`_compiled`)."""
+    parts = _compiled_parts()
+    return None if parts is None else _compiled(_reduced_terms_loops, **parts)
+
+
+def reduced_terms(closed_form: ModuleType, K: Mapping[str, Array], c: Array, s: Array,
+                  nu: Array) -> tuple[Array, Array] | None:
+    """([M_bar, C_bar] (5, 10, N), G_bar (5, N)) by the compiled kernel in one call, or None when it is not
+    compiled; the arguments as :func:`mass_and_rhs`. The same numbers as ``closed_form.reduced_terms`` bit for bit
+    (src/mm_description/test/test_batch_kernels.py)."""
+    kernel = compiled_reduced_terms()
+    if kernel is None:
+        return None
+    N = c.shape[1]
+    M_C, G = np.empty((5, 10, N)), np.empty((5, N))
+    kernel(K["M"], closed_form.M_T, closed_form.M_U, closed_form.M_INDEX, K["C"], closed_form.C_T, closed_form.C_U,
+           K["G"], closed_form.G_T, closed_form.G_U, closed_form.TRIG, c, s, nu, M_C, G)
+    return M_C, G
 
 
 def mass_and_rhs(closed_form: ModuleType, K: Mapping[str, Array], c: Array, s: Array, nu: Array, E_T: Array,

@@ -96,3 +96,6 @@ def test_the_compiled_model_terms_and_right_hand_side_are_the_closed_forms_bit_f
     M_bar, h_bar = closed_form.mass_and_bias(P, K, c, s, nu_T)
     assert A.tobytes() == np.ascontiguousarray(M_bar).tobytes()
     assert b.tobytes() == np.ascontiguousarray(batch.tau_bar(tau).T - h_bar).tobytes()
+    M_C, G = bk.reduced_terms(closed_form, K, c, s, nu_T)
+    M_C_numpy, G_numpy = closed_form.reduced_terms(P, K, c, s, nu_T)
+    assert M_C.tobytes() == np.ascontiguousarray(M_C_numpy).tobytes() and G.tobytes() == G_numpy.tobytes()
