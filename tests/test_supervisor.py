@@ -66,9 +66,12 @@ def outcome(supervisor):
         return type(exc).__name__, type(exc.__cause__).__name__
     return None, None
 
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # a process started in the background: Ctrl-C stays ignored
+interrupt.install()
+faults = {"ignored_kept": signal.getsignal(signal.SIGINT) is signal.SIG_IGN}
+signal.signal(signal.SIGINT, signal.default_int_handler)  # an interactive one, as Python starts it
 interrupt.install()
 supervisor = Supervisor(name="spin_supervisor")
-faults = {}
 supervisor.executor.spin_once = lambda timeout_sec=None: (_ for _ in ()).throw(RuntimeError("a fault"))
 faults["fault"] = outcome(supervisor)
 for sig in (signal.SIGTERM, signal.SIGINT):
@@ -86,6 +89,7 @@ def test_a_signal_that_rclpy_reports_as_another_exception_still_stops_the_run_as
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["ignored_kept"], out
     assert out["fault"] == ["RuntimeError", "NoneType"], out  # without a stop asked, a fault stays a fault
     assert out["SIGTERM"] == ["KeyboardInterrupt", "RuntimeError", "SIGTERM"], out
     assert out["SIGINT"] == ["KeyboardInterrupt", "RuntimeError", "SIGINT"], out
