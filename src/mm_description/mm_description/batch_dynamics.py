@@ -198,9 +198,10 @@ class BatchModel:
         self.Q = np.stack([m.Q for m in self.models])  # (N, nv, 5)
         self._E_T = np.ascontiguousarray(np.swapaxes(self.Q[:, self._iv_wheels, :V_DIM], 1, 2))  # (N, 2, 2)
         p = [m.params for m in self.models]
-        self._d = np.array([x.d for x in p])
-        self._inv_r = np.array([1.0 / x.r for x in p])
-        self._L_r = np.array([x.L / x.r for x in p])
+        #: The kinematics' constants of each sample (N,): d [m], 1 / r [1/m], L / r.
+        self.d = np.array([x.d for x in p])
+        self.inv_r = np.array([1.0 / x.r for x in p])
+        self.L_r = np.array([x.L / x.r for x in p])
 
     def _inputs(self, q_r: Array, nu: Array) -> tuple[Array, tuple[Array, ...], Array, Array, Array]:
         q_r_T = np.ascontiguousarray(np.asarray(q_r, dtype=float).reshape(self.n, M_R).T)
@@ -230,7 +231,7 @@ class BatchModel:
         (2, N) (batch axis last) under the joint torques `tau` (5, N) [N m] held over it, in one compiled call
         (:func:`mm_description.batch_kernels.rk4_step`): q_dot = S_f nu, nu_dot of :meth:`forward_dynamics`,
         theta_dot = E V. None when the kernels are not compiled (the caller steps with numpy)."""
-        return rk4_step(self._cf, self._K, self._E_T, self._d, self._inv_r, self._L_r, q, nu, theta, tau, h)
+        return rk4_step(self._cf, self._K, self._E_T, self.d, self.inv_r, self.L_r, q, nu, theta, tau, h)
 
     def forward_dynamics(self, q_r: Array, nu: Array, tau: Array) -> Array:
         """nu_dot (N, 5) of eq. 9, M_bar nu_dot = S_f^T B tau - C_bar nu - G_bar (the constraint force drops out),

@@ -5,11 +5,11 @@ operands' shapes and strides: a sample's result then changes in its last bits wi
 a study's table with the number of workers. Here every sum runs over its terms in index order for each sample
 alone, so a sample gives the same bits in a batch of 1 or of 1,000 (src/mm_bringup/test/test_study_batch.py).
 
-:func:`contract`, the closed form's inner product (mm_description.closed_form), :func:`mass_and_rhs`, the whole
-closed form of the forward dynamics' M_bar and right-hand side in one call, :func:`cholesky_solve`, its 5x5
-solve, and :func:`rk4_step`, a whole RK4 step of the batched plant, are compiled with numba on first use when it
-is importable (``MM_NUMBA=0`` turns it off); each numpy fallback does the same operations in the same order, so
-both give the same numbers
+:func:`contract`, the closed form's inner product (mm_description.closed_form), :func:`mass_and_rhs` and
+:func:`reduced_terms`, the whole closed form of the forward dynamics' M_bar and right-hand side and of the laws'
+M_bar, C_bar, G_bar in one call each, :func:`cholesky_solve`, the 5x5 solve, and :func:`rk4_step`, a whole RK4
+step of the batched plant, are compiled with numba on first use when it is importable (``MM_NUMBA=0`` turns it
+off); each numpy fallback does the same operations in the same order, so both give the same numbers
 (src/mm_description/test/test_batch_kernels.py). :func:`mat_vec` has at most five terms per entry: numpy, whose
 per-call cost at that size is below a compiled call's.
 """
@@ -186,12 +186,13 @@ def _cholesky_loops(A: Array, b: Array, x: Array) -> None:
             e[s] = e[s] / l_ii[s]
 
 
-def _monomials_loops(TRIG: Array, c: Array, s: Array, nu: Array, T: Array, U: Array) -> None:
-    """The closed form's monomials into T (n_trig, N) and U (21, N): the trigonometric ones from the arm angles'
+def _monomials_loops(TRIG: Array, c: Array, s: Array, nu: Array) -> tuple[Array, Array]:
+    """The closed form's monomials (T (n_trig, N), U (21, N)): the trigonometric ones from the arm angles'
     cosines `c` and sines `s` (closed_form._powers, _trig) and 1, nu, nu_i nu_j for i <= j (closed_form._nu), in
     their order, batch axis innermost (each row's indices read before its loop over the batch, so that the loop
     vectorizes)."""
-    N = c.shape[1]
+    N, n_nu = c.shape[1], nu.shape[0]
+    T, U = np.empty((TRIG.shape[1], N)), np.empty((1 + n_nu * (n_nu + 3) // 2, N))
     B = np.empty((3, 3, 2, N))  # c^a s^b of each angle
     for j in range(3):
         for n in range(N):
@@ -211,7 +212,6 @@ def _monomials_loops(TRIG: Array, c: Array, s: Array, nu: Array, T: Array, U: Ar
         row = T[m]
         for n in range(N):
             row[n] = b0[n] * b1[n] * b2[n]
-    n_nu = nu.shape[0]
     for n in range(N):
         U[0, n] = 1.0
     for i in range(n_nu):
@@ -225,6 +225,7 @@ def _monomials_loops(TRIG: Array, c: Array, s: Array, nu: Array, T: Array, U: Ar
             for n in range(N):
                 row[n] = nu_i[n] * nu_j[n]
             k += 1
+    return T, U
 
 
 def _polynomial_loops(W: Array, t_index: Array, u_index: Array, T: Array, U: Array, out: Array) -> None:
@@ -244,8 +245,7 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
     """The compiled kernel of :func:`mass_and_rhs`: the closed form's ``mass_and_bias`` (mm_description.closed_form)
     and ``BatchModel.tau_bar``, their operations in their order, batch axis innermost."""
     N = c.shape[1]
-    T, U = np.empty((TRIG.shape[1], N)), np.empty((1 + nu.shape[0] * (nu.shape[0] + 3) // 2, N))
-    _monomials_loops(TRIG, c, s, nu, T, U)
+    T, U = _monomials_loops(TRIG, c, s, nu)
     M, h = np.empty((W_M.shape[0], N)), np.empty((W_h.shape[0], N))
     _polynomial_loops(W_M, M_T, M_U, T, U, M)
     _polynomial_loops(W_h, H_T, H_U, T, U, h)
@@ -266,16 +266,13 @@ def _mass_and_rhs_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_h:
             row[n] = tau_i[n] - h_i[n]
 
 
-
-
 def _reduced_terms_loops(W_M: Array, M_T: Array, M_U: Array, M_INDEX: Array, W_C: Array, C_T: Array, C_U: Array,
                          W_G: Array, G_T: Array, G_U: Array, TRIG: Array, c: Array, s: Array, nu: Array,
                          M_C: Array, G: Array) -> None:
     """The compiled kernel of :func:`reduced_terms`: the closed form's ``reduced_terms``, its operations in its
     order, batch axis innermost."""
     N = c.shape[1]
-    T, U = np.empty((TRIG.shape[1], N)), np.empty((1 + nu.shape[0] * (nu.shape[0] + 3) // 2, N))
-    _monomials_loops(TRIG, c, s, nu, T, U)
+    T, U = _monomials_loops(TRIG, c, s, nu)
     M, C = np.empty((W_M.shape[0], N)), np.empty((W_C.shape[0], N))
     _polynomial_loops(W_M, M_T, M_U, T, U, M)
     _polynomial_loops(W_C, C_T, C_U, T, U, C)

@@ -61,15 +61,15 @@ class BatchActuators:
         self._saturate = np.array([bool(c.torque_saturation or c.speed_saturation) for c in configs])[:, None]
         self._speed_saturation = np.array([bool(c.speed_saturation) for c in configs])[:, None]
         self.saturations = np.zeros(len(params), dtype=np.int64)
-        current = [Drive.CURRENT in (c.wheel, c.servo) for c in configs]
-        if any(current) and physics_dt is None:
+        if physics_dt is None and any(Drive.CURRENT in (c.wheel, c.servo) for c in configs):
             raise ValueError("physics_dt: a current drive needs the plant's physics step [s]")
         self.lag = _per_actuator(  # the current loop's share of a step, 0 off a current drive (Actuators.lag)
             [current_lag(c.wheel_current_bandwidth_hz, physics_dt) if c.wheel is Drive.CURRENT else 0.0
              for c in configs],
             [current_lag(c.servo_current_bandwidth_hz, physics_dt) if c.servo is Drive.CURRENT else 0.0
              for c in configs])
-        self._current = bool(any(current))
+        self._lagged = self.lag > 0.0
+        self._current = bool(self._lagged.any())
         self.delivered = np.zeros((len(params), N_ACTUATORS))  # the current loops' torque [N m]
 
     def reset(self) -> None:
@@ -95,7 +95,7 @@ class BatchActuators:
         counted = np.where(self._voltage, (u > 1.0) | (u < -1.0), self._saturate & (clipped != tau_cmd))
         self.saturations += counted.sum(axis=1)
         if self._current:
-            lagged = self.lag > 0.0
+            lagged = self._lagged
             self.delivered = np.where(lagged, self.delivered + self.lag * (out - self.delivered), self.delivered)
             out = np.where(lagged, self.delivered, out)
         return out
@@ -135,9 +135,6 @@ class BatchModelPlant:
                 models[(p, a.armature)] = Model(p, armature=a.armature)
         self.model = BatchModel([models[(p, a.armature)] for p, a in zip(self.params, actuators)])
         self.actuators = BatchActuators(self.params, actuators, physics_dt=self.physics_dt)
-        self._d = np.array([p.d for p in self.params])
-        self._inv_r = np.array([1.0 / p.r for p in self.params])
-        self._L_r = np.array([p.L / p.r for p in self.params])
         self.reset(np.zeros((self.n, 6)))
 
     def reset(self, q0: Array, nu0: Array | None = None) -> None:
@@ -153,17 +150,25 @@ class BatchModelPlant:
     def wheel_rates(self, nu: Array) -> Array:
         """theta_dot = E V (N, 2) [rad/s]: (v +- L w) / r."""
         v, w = nu[:, 0], nu[:, 1]
-        return np.column_stack((self._inv_r * v + self._L_r * w, self._inv_r * v - self._L_r * w))
+        inv_r, L_r = self.model.inv_r, self.model.L_r
+        return np.column_stack((inv_r * v + L_r * w, inv_r * v - L_r * w))
 
     def q_dot(self, q: Array, nu: Array) -> Array:
         """q_dot = [S(phi) V, q_r_dot] (N, 6) (:meth:`Model.q_dot`)."""
         c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
         v, w = nu[:, 0], nu[:, 1]
-        d = self._d
+        d = self.model.d
         return np.column_stack((c * v - d * s * w, s * v + d * c * w, w, nu[:, 2:]))
 
     def _f(self, q: Array, nu: Array, tau_joint: Array) -> tuple[Array, Array, Array]:
         return self.q_dot(q, nu), self.model.forward_dynamics(q[:, 3:], nu, tau_joint), self.wheel_rates(nu)
+
+    def _joint_torque(self, tau_cmd: Array, nu: Array) -> Array:
+        """The net joint torques (N, 5) [N m] held over the physics step from `nu` (N, 5), the actuators' rates taken
+        at its start; the motor torques go to :attr:`tau_m`."""
+        self.tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, np.concatenate((self.wheel_rates(nu), nu[:, 2:]),
+                                                                                     axis=1))
+        return tau_joint
 
     def step(self, tau_wheels: Array, tau_arm: Array, dt: float) -> None:
         """Hold the commands `tau_wheels` (N, 2), `tau_arm` (N, 3) [N m] for `dt` [s] (whole physics steps)."""
@@ -174,9 +179,7 @@ class BatchModelPlant:
         if self.compiled:  # the same steps, each one compiled call (BatchModel.rk4_step), state batch axis last
             q_T, nu_T, th_T = (np.ascontiguousarray(x.T) for x in (self.q, self.nu, self.theta))
             for _ in range(n):
-                nu = nu_T.T
-                self.tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, np.concatenate((self.wheel_rates(nu),
-                                                                                             nu[:, 2:]), axis=1))
+                tau_joint = self._joint_torque(tau_cmd, nu_T.T)
                 q_T, nu_T, th_T = self.model.rk4_step(q_T, nu_T, th_T, np.ascontiguousarray(tau_joint.T), h)
                 self.k += 1
             self.q, self.nu, self.theta = (np.ascontiguousarray(x.T) for x in (q_T, nu_T, th_T))
@@ -184,8 +187,7 @@ class BatchModelPlant:
             return
         for _ in range(n):
             q, nu, th = self.q, self.nu, self.theta
-            self.tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, np.concatenate((self.wheel_rates(nu),
-                                                                                         nu[:, 2:]), axis=1))
+            tau_joint = self._joint_torque(tau_cmd, nu)
             k1 = self._f(q, nu, tau_joint)
             k2 = self._f(q + 0.5 * h * k1[0], nu + 0.5 * h * k1[1], tau_joint)
             k3 = self._f(q + 0.5 * h * k2[0], nu + 0.5 * h * k2[1], tau_joint)

@@ -38,7 +38,7 @@ from mm_description.params import PAPER, as_dict
 from mm_sim.batched_hardware import BatchMicrocontrollers, BatchTruth
 from mm_sim.batched_link import BatchRadio
 from mm_sim.batched_plant import BatchModelPlant
-from mm_sim.plant import PlantKind
+from mm_sim.plant import PlantKind, substeps
 from mm_sim.plant import physics_rate_hz as plant_physics_rate_hz
 
 Array = NDArray[np.float64]
@@ -379,7 +379,7 @@ def model_bound_row(n: int, scalar_us: float, *, repeats: int = 2, calls: int = 
     cannot go below, so `scalar_us` [us] over it bounds the ratio of the batched tick to the scalar one."""
     rate = SampleConfig().control_rate
     physics_hz = plant_physics_rate_hz(PlantKind.MODEL, rate, InProcessLoop.physics_rate_hz)
-    evaluations = 4 * round(physics_hz / rate)
+    evaluations = 4 * substeps(1.0 / rate, 1.0 / physics_hz)
     model = BatchModel([Model(PAPER)] * n)
     rng = np.random.default_rng(0)
     q_r, nu, tau = rng.uniform(-1.0, 1.0, (n, 3)), rng.normal(0.0, 0.3, (n, 5)), rng.normal(0.0, 1.0, (n, 5))
