@@ -99,12 +99,13 @@ def time_analysis(bag: Path, out: Path) -> AnalysisTiming:
                           metrics_s=metrics_s, figures_s=figures_s)
 
 
-def analysis_rows(a: AnalysisTiming, bag: Path, add: Callable[..., None]) -> None:
-    """The ``analysis`` rows of one :class:`AnalysisTiming` of `bag`."""
+def analysis_rows(a: AnalysisTiming, source: str, add: Callable[..., None]) -> None:
+    """The ``analysis`` rows of one :class:`AnalysisTiming`; `source` says which bag it timed (a path the user gave,
+    or the bench's own run, whose temporary folder names no machine's files)."""
     add("analysis", None, a.messages / a.total_s, "msg/s",
         f"`mm analyze`, figures included: {a.messages} messages, bag {a.bag_bytes / 1e6:.1f} MB, "
         f"{a.total_s:.2f} s wall, {a.total_cpu_s:.2f} s CPU ({a.messages / a.total_cpu_s:,.0f} msg/s of CPU); "
-        f"its paths alone: metrics {a.metrics_s:.2f} s, figures {a.figures_s:.2f} s ({bag})")
+        f"its paths alone: metrics {a.metrics_s:.2f} s, figures {a.figures_s:.2f} s ({source})")
     add("analysis:metrics", None, a.messages / a.metrics_s, "msg/s",
         "load_run + Lyapunov + metrics.json + report.md, without the figures")
     add("analysis:figures", None, a.figures_s, "s", "write_figures: the paper's Figs. 5-10 (or 11-12) + Lyapunov")

@@ -166,15 +166,16 @@ def composed_rows(b: Bench) -> None:
 
 def analysis_rows(b: Bench) -> None:
     """`mm analyze` on the graph's bag at :data:`DEFAULT_RATE` (``--only analysis``: a fresh run, or `--bag`)."""
-    bag = b.analysed_bag
+    bag, source = b.analysed_bag, f"the bench's {DEFAULT_RATE:g} Hz graph bag"
     if b.options.only == "analysis":
-        bag = b.options.bag
+        o = b.options
+        bag, source = o.bag, str(o.bag)
         if bag is None:
-            o = b.options
             duration = o.graph_s if o.graph_s is not None else (0.5 if o.quick else 10.0)
             bag = run_graph(o.rates[0], duration, b.out / f"graph-{o.rates[0]:g}").out / "bag"
+            source = f"the bench's {o.rates[0]:g} Hz graph bag"
     if bag is not None:
-        _analysis_rows(bench_analysis(bag, b.out / "analysis"), bag, b.add)
+        _analysis_rows(bench_analysis(bag, b.out / "analysis"), source, b.add)
 
 
 def batched_tick_rows(b: Bench) -> None:
