@@ -127,14 +127,18 @@ def _random_actuators(rng: np.random.Generator) -> dict[str, Any]:
 
 @pytest.mark.parametrize("controller", ["decentralized", "computed_torque"])
 def test_batched_metrics_equal_the_scalar_engine_on_random_radios(controller: str) -> None:
-    """Random radios, drives and command scales, seeds, presets and robots (0.2 s each, seeded): every sample's
+    """Random radios, drives and command scales, seeds, presets and robots with and without the servos' Stribeck and
+    load-dependent friction (0.2 s each, seeded): every sample's
     metrics, its losses and its watchdog trips are the scalar engine's."""
     rng = np.random.default_rng({"decentralized": 23, "computed_torque": 29}[controller])
     samples = [SampleConfig(plant="model", controller=controller, duration=0.2, seed=int(rng.integers(0, 1000)),
                             hardware=str(rng.choice(["paper", "ideal"])),
                             hardware_overrides={"link": _random_radio(rng), "actuators": _random_actuators(rng)},
                             robot={"mass_scale": float(rng.uniform(0.9, 1.1)),
-                                   "servo_stribeck": float(rng.choice([0.0, 0.08]))}) for _ in range(4)]
+                                   "servo_stribeck": float(rng.choice([0.0, 0.08])),
+                                   "servo_load_friction_motor": float(rng.choice([0.0, 0.3])),
+                                   "servo_load_friction_external_stribeck": float(rng.choice([0.0, 0.2]))})
+               for _ in range(4)]
     stale = [{"command_period_s": 0.12, "command_loss": 0.3, "sensor_jitter_s": 2 * DT, "sensor_loss": 0.3},
              {"command_latency_s": 0.114, "command_jitter_s": 2 * DT, "command_loss": 0.1, "sensor_latency_s": DT}]
     samples += [SampleConfig(plant="model", controller=controller, duration=0.2, seed=5 + i,

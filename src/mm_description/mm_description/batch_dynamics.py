@@ -233,6 +233,15 @@ class BatchModel:
         theta_dot = E V. None when the kernels are not compiled (the caller steps with numpy)."""
         return rk4_step(self._cf, self._K, self._E_T, self.d, self.inv_r, self.L_r, q, nu, theta, tau, h)
 
+    def bias(self, q_r: Array, nu: Array) -> Array:
+        """h_bar = C_bar nu + G_bar (N, 5) [N, N m] at the arm angles `q_r` (N, 3) [rad] and the admissible velocities
+        `nu` (N, 5): the generalized force that holds the robot's state without acceleration."""
+        P, K, c, s, nu_T = self._inputs(q_r, nu)
+        fused = mass_and_rhs(self._cf, K, c, s, nu_T, self._E_T, np.zeros((N_NU, self.n)))
+        if fused is not None:  # the compiled right-hand side with no torque: -h_bar
+            return -fused[1].T
+        return self._cf.mass_and_bias(P, K, c, s, nu_T)[1].T
+
     def forward_dynamics(self, q_r: Array, nu: Array, tau: Array) -> Array:
         """nu_dot (N, 5) of eq. 9, M_bar nu_dot = S_f^T B tau - C_bar nu - G_bar (the constraint force drops out),
         for the joint torques `tau` (N, 5) [N m]: :meth:`Model.forward_dynamics` over the batch."""

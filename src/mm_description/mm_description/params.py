@@ -82,6 +82,12 @@ class RobotParams:
     `servo_stribeck` [N m], `servo_stribeck_velocity` [rad/s], `servo_stribeck_exponent`: the servos'
     Stribeck friction, tau_s exp(-|omega / omega_st|^alpha) added to the Coulomb level near rest (0: none;
     the velocity and exponent of Rhoban BAM's MX-64 "m2" identification).
+    `servo_load_friction_motor`, `servo_load_friction_external` [-]: the servos' load-dependent friction,
+    |k_e tau_e - k_m tau_m| added to the Coulomb level, with tau_m the motor torque and tau_e the joint's
+    external (bias) torque [N m]; `servo_load_friction_motor_stribeck`, `servo_load_friction_external_stribeck`
+    [-]: the same term times the Stribeck factor exp(-|omega / omega_st|^alpha); `servo_load_friction_motor_quad`,
+    `servo_load_friction_external_quad` [1/(N m)]: the quadratic term near rest when tau_e opposes tau_m
+    (Rhoban BAM's models m3-m6, :data:`BAM_MX64`; 0: none). The model is in docs/hardware.md.
     """
 
     # Table I
@@ -123,6 +129,12 @@ class RobotParams:
     servo_stribeck: float = 0.0
     servo_stribeck_velocity: float = 1.12
     servo_stribeck_exponent: float = 3.0
+    servo_load_friction_motor: float = 0.0
+    servo_load_friction_external: float = 0.0
+    servo_load_friction_motor_stribeck: float = 0.0
+    servo_load_friction_external_stribeck: float = 0.0
+    servo_load_friction_motor_quad: float = 0.0
+    servo_load_friction_external_quad: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -191,6 +203,12 @@ class RobotParams:
         return replace(self, **changes)
 
 
+#: The servos' load-dependent friction coefficients (:class:`RobotParams`; all 0: no load dependence).
+LOAD_FRICTION_FIELDS = ("servo_load_friction_motor", "servo_load_friction_external",
+                        "servo_load_friction_motor_stribeck", "servo_load_friction_external_stribeck",
+                        "servo_load_friction_motor_quad", "servo_load_friction_external_quad")
+
+
 def _finite(value: Any) -> float | None:
     """`value` as a float if it is a finite number; None for a bool, a non-number, nan, inf or an int beyond float."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -204,11 +222,34 @@ def _finite(value: Any) -> float | None:
 
 _MAY_BE_ZERO = frozenset(
     {"d", "payload_mass", "servo_armature", "wheel_armature", "servo_viscous", "servo_coulomb", "wheel_viscous",
-     "wheel_coulomb", "servo_stribeck"}
+     "wheel_coulomb", "servo_stribeck", *LOAD_FRICTION_FIELDS}
 )
 
 #: The robot of the paper, with the choices above.
 PAPER = RobotParams()
+
+#: Rhoban BAM's identifications of the Dynamixel MX-64 (repository Rhoban/bam, ``bam/params/mx64/m1.json`` to
+#: ``m6.json``) as :class:`RobotParams` overrides, to three digits (values below 1e-6 as 0): m1 Coulomb and viscous,
+#: m2 with Stribeck, m3 load-dependent, m4 load-dependent with Stribeck, m5 directional, m6 directional and
+#: quadratic. m3 and m4's single coefficient k on |tau_e - tau_m| is k_e = k_m = k here. The armature is BAM's
+#: whole gear train.
+BAM_MX64: dict[str, dict[str, float]] = {
+    "m1": {"servo_armature": 0.0120, "servo_coulomb": 0.0904, "servo_viscous": 0.0117},
+    "m2": {"servo_armature": 0.0119, "servo_coulomb": 0.0561, "servo_viscous": 0.0192, "servo_stribeck": 0.0819,
+           "servo_stribeck_velocity": 1.12, "servo_stribeck_exponent": 3.00},
+    "m3": {"servo_armature": 0.0112, "servo_coulomb": 0.102, "servo_viscous": 0.000630,
+           "servo_load_friction_motor": 0.0758, "servo_load_friction_external": 0.0758},
+    "m4": {"servo_armature": 0.0110, "servo_coulomb": 0.0615, "servo_viscous": 0.0148, "servo_stribeck": 0.0239,
+           "servo_stribeck_velocity": 1.52, "servo_stribeck_exponent": 1.33,
+           "servo_load_friction_motor_stribeck": 0.234, "servo_load_friction_external_stribeck": 0.234},
+    "m5": {"servo_armature": 0.0117, "servo_coulomb": 0.0750, "servo_viscous": 0.0149, "servo_stribeck": 0.0222,
+           "servo_stribeck_velocity": 0.746, "servo_stribeck_exponent": 1.29, "servo_load_friction_motor": 0.385,
+           "servo_load_friction_motor_stribeck": 0.0301, "servo_load_friction_external_stribeck": 0.166},
+    "m6": {"servo_armature": 0.0123, "servo_coulomb": 0.0, "servo_viscous": 0.0253, "servo_stribeck": 0.123,
+           "servo_stribeck_velocity": 2.58, "servo_stribeck_exponent": 0.841, "servo_load_friction_motor": 0.311,
+           "servo_load_friction_motor_stribeck": 0.188, "servo_load_friction_external_stribeck": 0.0141,
+           "servo_load_friction_motor_quad": 0.00691, "servo_load_friction_external_quad": 0.0100},
+}
 
 
 #: Fields that `mass_scale` multiplies [kg] (the payload is a separate, absolute value).

@@ -13,11 +13,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mm_description.params import GRAVITY, RobotParams
+from mm_description.params import GRAVITY, LOAD_FRICTION_FIELDS, RobotParams
 from mm_sim.config import ActuatorConfig, Drive
+
+if TYPE_CHECKING:
+    from mm_description.dynamics import ModelTerms
 
 N_WHEELS, N_SERVOS = 2, 3
 N_ACTUATORS = N_WHEELS + N_SERVOS
@@ -34,6 +38,30 @@ def rolling_torque(params: RobotParams, c_rr: float) -> float:
     """The rolling resistance c_rr m g of the whole robot (m_v, the arm, the payload) as a torque at each of the two
     driven wheels [N m]: c_rr m g r / 2."""
     return float(c_rr) * params.total_mass * GRAVITY * params.r / 2.0
+
+
+def load_friction(k: np.ndarray, tau_m: np.ndarray, tau_e: np.ndarray, stribeck: np.ndarray) -> np.ndarray:
+    """The load-dependent part of the Coulomb level [N m], elementwise (Rhoban BAM's models m3-m6):
+    |k_e tau_e - k_m tau_m| + e |k_es tau_e - k_ms tau_m|, plus e q_e tau_e^2 where tau_e opposes a larger tau_m
+    and e q_m tau_m^2 where it opposes a smaller one.
+
+    `k`: the coefficients (k_m, k_e, k_ms, k_es, q_m, q_e) stacked on axis 0 (the order of
+    :data:`mm_description.params.LOAD_FRICTION_FIELDS`); `tau_m` the motor torque and `tau_e` the joint's external
+    (bias) torque [N m]; `stribeck` the Stribeck factor e = exp(-|omega / omega_st|^alpha) [-].
+    """
+    k_m, k_e, k_ms, k_es, q_m, q_e = k
+    level = np.abs(k_e * tau_e - k_m * tau_m) + stribeck * np.abs(k_es * tau_e - k_ms * tau_m)
+    e_abs, m_abs = np.abs(tau_e), np.abs(tau_m)
+    quad = np.where(e_abs < m_abs, q_e * tau_e**2, np.where(e_abs > m_abs, q_m * tau_m**2, 0.0))
+    return level + stribeck * quad * (np.sign(tau_e) != np.sign(tau_m))
+
+
+def external_torques(terms: ModelTerms, nu: Sequence[float]) -> list[float]:
+    """Each actuator's external torque tau_e [N m] at the state of `terms` and `nu` = [v, w, q_r_dot]: minus the arm
+    rows of the reduced model's bias C_bar nu + G_bar (the torque the rest of the robot and gravity put on the joint,
+    BAM's bias torque); 0 at the wheels, which have no load-dependent friction."""
+    C_arm, G_arm = terms.M_C_bar[2:, 5:], terms.G_bar[2:]  # rows q1..q3 of [M_bar, C_bar] (5x10) and G_bar (5,)
+    return [0.0] * N_WHEELS + (-(C_arm.dot(np.asarray(nu, dtype=float)) + G_arm)).tolist()
 
 
 class Actuators:
@@ -89,7 +117,11 @@ class Actuators:
         self.stribeck_velocity = per_actuator(1.0, params.servo_stribeck_velocity)
         self.stribeck_exponent = per_actuator(1.0, params.servo_stribeck_exponent)
         self._stribeck = any(s > 0.0 for s in self.stribeck)
-        self._coulomb = self._coulomb or self._stribeck
+        #: The servos' load-dependent friction coefficients (6, 5) (:func:`load_friction`; 0 at the wheels).
+        self.load = np.array([per_actuator(0.0, getattr(params, f), config.coulomb) for f in LOAD_FRICTION_FIELDS])
+        #: Whether the friction needs each joint's external torque (:meth:`joint_torque`'s `tau_e`).
+        self.load_dependent = bool((self.load > 0.0).any())
+        self._coulomb = self._coulomb or self._stribeck or self.load_dependent
         self.saturations = 0
 
     def motor_torque(self, tau_cmd: Sequence[float], omega: Sequence[float]) -> list[float]:
@@ -155,14 +187,21 @@ class Actuators:
             tau.append(float(T_s * (u - w / omega_0)))
         return tau
 
-    def friction(self, omega: Sequence[float]) -> list[float]:
+    def friction(self, omega: Sequence[float], tau_m: Sequence[float] | None = None,
+                 tau_e: Sequence[float] | None = None) -> list[float]:
         """Friction torque on each joint [N m] (opposes motion): -b omega - tau_c tanh(omega / omega_s), the
-        Coulomb level tau_c raised near rest by the Stribeck term tau_s exp(-|omega / omega_st|^alpha)."""
-        if self._stribeck:
-            level = (np.asarray(self.coulomb) + np.asarray(self.stribeck) * np.exp(
-                -(np.abs(np.asarray(omega, dtype=float) / self.stribeck_velocity) ** self.stribeck_exponent))).tolist()
+        Coulomb level tau_c raised near rest by the Stribeck term tau_s exp(-|omega / omega_st|^alpha) and, with
+        the motor torques `tau_m` and the external torques `tau_e` [N m], by :func:`load_friction`."""
+        if self._stribeck or self.load_dependent:
+            e = np.exp(-(np.abs(np.asarray(omega, dtype=float) / self.stribeck_velocity) ** self.stribeck_exponent))
+            level = np.asarray(self.coulomb) + np.asarray(self.stribeck) * e
+            if self.load_dependent:
+                if tau_m is None or tau_e is None:
+                    raise ValueError("tau_e: the servos' load-dependent friction needs the motor and external torques")
+                level = level + load_friction(self.load, np.asarray(tau_m, dtype=float),
+                                              np.asarray(tau_e, dtype=float), e)
             th = np.tanh([w * self._inv_scale for w in omega]).tolist()
-            return [-b * w - tau_c * t for b, w, tau_c, t in zip(self.viscous, omega, level, th)]
+            return [-b * w - tau_c * t for b, w, tau_c, t in zip(self.viscous, omega, level.tolist(), th)]
         if self._coulomb:
             th = np.tanh([w * self._inv_scale for w in omega]).tolist()
             return [-b * w - tau_c * t for b, w, tau_c, t in zip(self.viscous, omega, self.coulomb, th)]
@@ -170,9 +209,11 @@ class Actuators:
             return [-b * w for b, w in zip(self.viscous, omega)]
         return [0.0] * N_ACTUATORS
 
-    def joint_torque(self, tau_cmd: Sequence[float], omega: Sequence[float]) -> tuple[list[float], list[float]]:
-        """(motor torque, net joint torque = motor torque + friction) [N m] for one physics step."""
+    def joint_torque(self, tau_cmd: Sequence[float], omega: Sequence[float],
+                     tau_e: Sequence[float] | None = None) -> tuple[list[float], list[float]]:
+        """(motor torque, net joint torque = motor torque + friction) [N m] for one physics step; `tau_e`: each
+        joint's external torque [N m], needed when :attr:`load_dependent`."""
         tau_m = self.motor_torque(tau_cmd, omega)
         if not (self._viscous or self._coulomb):
             return tau_m, tau_m
-        return tau_m, [t + f for t, f in zip(tau_m, self.friction(omega))]
+        return tau_m, [t + f for t, f in zip(tau_m, self.friction(omega, tau_m, tau_e))]

@@ -16,8 +16,8 @@ from numpy.typing import NDArray
 from mm_description.batch_dynamics import BatchModel
 from mm_description.batch_kernels import compiled_rk4
 from mm_description.dynamics import Model
-from mm_description.params import RobotParams
-from mm_sim.actuators import N_ACTUATORS, N_SERVOS, N_WHEELS, current_lag, rolling_torque
+from mm_description.params import LOAD_FRICTION_FIELDS, RobotParams
+from mm_sim.actuators import N_ACTUATORS, N_SERVOS, N_WHEELS, current_lag, load_friction, rolling_torque
 from mm_sim.config import ActuatorConfig, Drive
 from mm_sim.plant import substeps
 
@@ -55,6 +55,11 @@ class BatchActuators:
         self.stribeck_velocity = _per_actuator([1.0] * len(params), [p.servo_stribeck_velocity for p in params])
         self.stribeck_exponent = _per_actuator([1.0] * len(params), [p.servo_stribeck_exponent for p in params])
         self._stribeck = bool((self.stribeck > 0.0).any())
+        #: The servos' load-dependent friction coefficients (6, N, 5) (:func:`mm_sim.actuators.load_friction`).
+        self.load = np.stack([np.where(coulomb, _per_actuator([0.0] * len(params), [getattr(p, f) for p in params]),
+                                       0.0) for f in LOAD_FRICTION_FIELDS])
+        #: Whether the friction needs each joint's external torque (:meth:`joint_torque`'s `tau_e`).
+        self.load_dependent = bool((self.load > 0.0).any())
         self._voltage = _per_actuator([c.wheel is Drive.VOLTAGE for c in configs],
                                       [c.servo is Drive.VOLTAGE for c in configs]) > 0.5
         self.scale = _per_actuator([c.wheel_command_scale for c in configs], [c.servo_command_scale for c in configs])
@@ -100,18 +105,25 @@ class BatchActuators:
             out = np.where(lagged, self.delivered, out)
         return out
 
-    def friction(self, omega: Array) -> Array:
-        """-b omega - (tau_c + tau_s exp(-|omega / omega_st|^alpha)) tanh(omega / omega_s) (N, 5) [N m] (zero where
-        an effect is off; :meth:`mm_sim.actuators.Actuators.friction`)."""
+    def friction(self, omega: Array, tau_m: Array | None = None, tau_e: Array | None = None) -> Array:
+        """-b omega - (tau_c + tau_s e + load) tanh(omega / omega_s) (N, 5) [N m], e = exp(-|omega / omega_st|^alpha)
+        and the load-dependent level of the motor torques `tau_m` and external torques `tau_e` (N, 5) [N m]
+        (zero where an effect is off; :meth:`mm_sim.actuators.Actuators.friction`)."""
         level = self.coulomb
-        if self._stribeck:
-            level = level + self.stribeck * np.exp(-(np.abs(omega / self.stribeck_velocity) ** self.stribeck_exponent))
+        if self._stribeck or self.load_dependent:
+            e = np.exp(-(np.abs(omega / self.stribeck_velocity) ** self.stribeck_exponent))
+            level = level + self.stribeck * e
+            if self.load_dependent:
+                if tau_m is None or tau_e is None:
+                    raise ValueError("tau_e: the servos' load-dependent friction needs the motor and external torques")
+                level = level + load_friction(self.load, tau_m, tau_e, e)
         return -self.viscous * omega - level * np.tanh(omega * self._inv_scale)
 
-    def joint_torque(self, tau_cmd: Array, omega: Array) -> tuple[Array, Array]:
-        """(motor torque, net joint torque = motor torque + friction) (N, 5 each) [N m] for one physics step."""
+    def joint_torque(self, tau_cmd: Array, omega: Array, tau_e: Array | None = None) -> tuple[Array, Array]:
+        """(motor torque, net joint torque = motor torque + friction) (N, 5 each) [N m] for one physics step; `tau_e`
+        (N, 5): each joint's external torque [N m], needed when :attr:`load_dependent`."""
         tau_m = self.motor_torque(tau_cmd, omega)
-        return tau_m, tau_m + self.friction(omega)
+        return tau_m, tau_m + self.friction(omega, tau_m, tau_e)
 
 
 class BatchModelPlant:
@@ -163,11 +175,16 @@ class BatchModelPlant:
     def _f(self, q: Array, nu: Array, tau_joint: Array) -> tuple[Array, Array, Array]:
         return self.q_dot(q, nu), self.model.forward_dynamics(q[:, 3:], nu, tau_joint), self.wheel_rates(nu)
 
-    def _joint_torque(self, tau_cmd: Array, nu: Array) -> Array:
-        """The net joint torques (N, 5) [N m] held over the physics step from `nu` (N, 5), the actuators' rates taken
-        at its start; the motor torques go to :attr:`tau_m`."""
-        self.tau_m, tau_joint = self.actuators.joint_torque(tau_cmd, np.concatenate((self.wheel_rates(nu), nu[:, 2:]),
-                                                                                     axis=1))
+    def _joint_torque(self, tau_cmd: Array, q: Array, nu: Array) -> Array:
+        """The net joint torques (N, 5) [N m] held over the physics step from `q` (N, 6) and `nu` (N, 5), the actuators'
+        rates (and external torques, :func:`mm_sim.actuators.external_torques`) taken at its start; the motor torques
+        go to :attr:`tau_m`."""
+        tau_e = None
+        if self.actuators.load_dependent:  # minus the arm rows of h_bar; 0 at the wheels
+            tau_e = np.zeros((self.n, N_ACTUATORS))
+            tau_e[:, N_WHEELS:] = -self.model.bias(q[:, 3:], nu)[:, 2:]
+        self.tau_m, tau_joint = self.actuators.joint_torque(
+            tau_cmd, np.concatenate((self.wheel_rates(nu), nu[:, 2:]), axis=1), tau_e)
         return tau_joint
 
     def step(self, tau_wheels: Array, tau_arm: Array, dt: float) -> None:
@@ -179,7 +196,7 @@ class BatchModelPlant:
         if self.compiled:  # the same steps, each one compiled call (BatchModel.rk4_step), state batch axis last
             q_T, nu_T, th_T = (np.ascontiguousarray(x.T) for x in (self.q, self.nu, self.theta))
             for _ in range(n):
-                tau_joint = self._joint_torque(tau_cmd, nu_T.T)
+                tau_joint = self._joint_torque(tau_cmd, q_T.T, nu_T.T)
                 q_T, nu_T, th_T = self.model.rk4_step(q_T, nu_T, th_T, np.ascontiguousarray(tau_joint.T), h)
                 self.k += 1
             self.q, self.nu, self.theta = (np.ascontiguousarray(x.T) for x in (q_T, nu_T, th_T))
@@ -187,7 +204,7 @@ class BatchModelPlant:
             return
         for _ in range(n):
             q, nu, th = self.q, self.nu, self.theta
-            tau_joint = self._joint_torque(tau_cmd, nu)
+            tau_joint = self._joint_torque(tau_cmd, q, nu)
             k1 = self._f(q, nu, tau_joint)
             k2 = self._f(q + 0.5 * h * k1[0], nu + 0.5 * h * k1[1], tau_joint)
             k3 = self._f(q + 0.5 * h * k2[0], nu + 0.5 * h * k2[1], tau_joint)

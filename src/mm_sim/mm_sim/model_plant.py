@@ -14,9 +14,9 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dposv as _posv
 
-from mm_description.dynamics import Model
+from mm_description.dynamics import Model, ModelTerms
 from mm_description.params import RobotParams
-from mm_sim.actuators import Actuators
+from mm_sim.actuators import Actuators, external_torques
 from mm_sim.config import ActuatorConfig
 from mm_sim.plant import OWN_PHYSICS_RATE_HZ, Array, PlantError, PlantKind, Truth, substeps
 
@@ -69,15 +69,15 @@ class ModelPlant:
         self._t = 0.0
         self.actuators.reset()
 
-    def _f(self, x: Array, tau_bar: Array) -> Array:
+    def _f(self, x: Array, tau_bar: Array, terms: ModelTerms | None = None) -> Array:
         """x_dot = [q_dot = S_f(q) nu, nu_dot, theta_dot = E V] at state `x` with generalized force `tau_bar`.
 
         M_bar, C_bar, G_bar from :meth:`Model.terms_nu` (Pinocchio's CRBA, Coriolis matrix and gravity reduced
         by the constant Q); M_bar nu_dot = rhs through LAPACK's Cholesky solver (dposv: M_bar is symmetric
         positive definite, and numpy's general solver costs three times as much on 5x5); the kinematics on
-        plain floats."""
+        plain floats. `terms`: the model's terms at `x` when already computed."""
         nu = x[6:11]
-        t = self.model.terms_nu(x[:6], nu)
+        t = self.model.terms_nu(x[:6], nu) if terms is None else terms
         MC = t.M_C_bar
         _, nu_dot, info = _posv(MC[:, :5], tau_bar - MC[:, 5:].dot(nu) - t.G_bar)
         if info != 0:
@@ -100,13 +100,15 @@ class ModelPlant:
         n = substeps(dt, self.physics_dt)
         tau_cmd = [float(v) for v in (*tau_wheels, *tau_arm)]  # [R, L, q1, q2, q3] [N m]
         h, p, f, rk4 = self.physics_dt, self.params, self._f, self.integrator == "rk4"
-        x = self._x
+        x, load = self._x, self.actuators.load_dependent
         for _ in range(n):
             v, w, qd1, qd2, qd3 = x[6:11].tolist()
             rates = [(v + p.L * w) / p.r, (v - p.L * w) / p.r, qd1, qd2, qd3]
-            tau_m, (tR, tL, t1, t2, t3) = self.actuators.joint_torque(tau_cmd, rates)  # held over the step
+            terms = self.model.terms_nu(x[:6], x[6:11]) if load else None
+            tau_m, (tR, tL, t1, t2, t3) = self.actuators.joint_torque(  # held over the step
+                tau_cmd, rates, external_torques(terms, x[6:11]) if load else None)
             tau_bar = np.array([(tR + tL) / p.r, p.L * (tR - tL) / p.r, t1, t2, t3])
-            k1 = f(x, tau_bar)
+            k1 = f(x, tau_bar, terms)
             if rk4:
                 k2 = f(x + (0.5 * h) * k1, tau_bar)
                 k3 = f(x + (0.5 * h) * k2, tau_bar)

@@ -22,6 +22,10 @@ link 1). So:
   constraint solver). This adds J_a to the joint's diagonal of M and nothing else, which is exactly
   Pinocchio's armature; the rotor's reaction goes to the world, as in the diagonal model (the true
   cross term with the stator is J_rotor x 200 = 2e-5 kg m^2, negligible).
+
+The servos' load-dependent friction (:func:`mm_sim.actuators.load_friction`) needs each arm joint's external
+torque at every physics step: it is the reduced model's bias (:func:`mm_sim.actuators.external_torques`) at
+PyBullet's joint angles and rates, with the platform's v and w from the wheel rates (rolling without slip).
 """
 
 from __future__ import annotations
@@ -35,10 +39,11 @@ import numpy as np
 import pybullet as pb
 
 from mm_description import kinematics as kin
+from mm_description.dynamics import Model
 from mm_description.params import GRAVITY, RobotParams
 from mm_description.topics import ARM_JOINTS, WHEEL_JOINTS
 from mm_description.urdf import generate_urdf
-from mm_sim.actuators import Actuators
+from mm_sim.actuators import Actuators, external_torques
 from mm_sim.config import ActuatorConfig, ContactConfig
 from mm_sim.plant import Array, PlantError, Truth, substeps
 
@@ -92,6 +97,8 @@ class PyBulletPlant:
         self.contact = contact or ContactConfig()
         self.actuators = Actuators(params, actuators, physics_dt=self.physics_dt)
         self._armature = actuators.armature
+        #: The reduced model the external torques come from, when the friction needs them.
+        self.model = Model(params, armature=actuators.armature) if self.actuators.load_dependent else None
         self._E = kin.wheel_map(params.r, params.L)
         self._cid = pb.connect(pb.DIRECT)
         if self._cid < 0:
@@ -216,14 +223,26 @@ class PyBulletPlant:
         # The first step's rates: those state() read at this physics step if it did (the same world, unchanged).
         omega = self._rates if self._rates_k == self._k else None
         for _ in range(n):
-            if omega is None:
-                omega = [s[1] for s in pb.getJointStates(body, act, physicsClientId=c)]
-            tau_m, tau_joint = actuators.joint_torque(tau_cmd, omega)
+            if self.model is not None:  # the external torques need the angles too
+                states = pb.getJointStates(body, act, physicsClientId=c)
+                omega = [s[1] for s in states]
+                tau_m, tau_joint = actuators.joint_torque(tau_cmd, omega, self._external_torques(states))
+            else:
+                if omega is None:
+                    omega = [s[1] for s in pb.getJointStates(body, act, physicsClientId=c)]
+                tau_m, tau_joint = actuators.joint_torque(tau_cmd, omega)
             pb.setJointMotorControlArray(body, act, torque, forces=tau_joint, physicsClientId=c)
             pb.stepSimulation(physicsClientId=c)
             omega = None
         self._tau_m = tau_m
         self._k += n
+
+    def _external_torques(self, states: list[tuple[float, float, object, float]]) -> list[float]:
+        """The joints' external torques [N m] (:func:`external_torques`) at the joint `states` of getJointStates."""
+        p = self.params
+        (_, rR, _, _), (_, rL, _, _), (a1, r1, _, _), (a2, r2, _, _), (a3, r3, _, _) = states
+        nu = [p.r * (rR + rL) / 2.0, p.r * (rR - rL) / (2.0 * p.L), r1, r2, r3]
+        return external_torques(self.model.terms_nu(np.array([0.0, 0.0, self._phi, a1, a2, a3]), np.array(nu)), nu)
 
     def state(self) -> Truth:
         c = self._cid

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mm_description.params import PAPER
+from mm_description.params import BAM_MX64, PAPER
 from mm_sim.actuators import Actuators
 from mm_sim.config import ActuatorConfig
 
@@ -248,3 +248,97 @@ def test_a_negative_stribeck_friction_is_named() -> None:
         with pytest.raises(ConfigError) as err:
             PAPER.with_overrides(**{field: value})
         assert err.value.field == field and allowed in str(err.value)
+
+
+def _bam_frictionloss(model: str, p: dict[str, float], tau_m: float, tau_e: float, dtheta: float) -> float:
+    """Rhoban BAM's ``Model.compute_frictions`` (repository Rhoban/bam, ``bam/model.py``), its friction level for the
+    model `model` with the parameters `p` in this project's names, written as BAM writes it."""
+    load = model in ("m3", "m4", "m5", "m6")
+    directional, stribeck, quadratic = model in ("m5", "m6"), model in ("m2", "m4", "m5", "m6"), model == "m6"
+    get = lambda name: p.get(name, 0.0)  # noqa: E731
+    if directional:
+        gearbox = abs(tau_e * get("servo_load_friction_external") - tau_m * get("servo_load_friction_motor"))
+        gearbox_s = abs(tau_e * get("servo_load_friction_external_stribeck")
+                        - tau_m * get("servo_load_friction_motor_stribeck"))
+    else:
+        gearbox = abs(tau_e - tau_m)
+    coeff = math.exp(-(abs(dtheta / get("servo_stribeck_velocity")) ** get("servo_stribeck_exponent"))) \
+        if stribeck else 0.0
+    loss = get("servo_coulomb")
+    if load:
+        loss += gearbox if directional else get("servo_load_friction_motor") * gearbox
+    if stribeck:
+        loss += coeff * get("servo_stribeck")
+        if load:
+            loss += gearbox_s * coeff if directional else get("servo_load_friction_motor_stribeck") * gearbox * coeff
+        if quadratic:
+            enable = np.sign(tau_e) != np.sign(tau_m)
+            motor_side, external_side = abs(tau_e) < abs(tau_m), abs(tau_e) > abs(tau_m)
+            loss += coeff * (motor_side * get("servo_load_friction_external_quad") * abs(tau_e) ** 2
+                             + external_side * get("servo_load_friction_motor_quad") * abs(tau_m) ** 2) * enable
+    return loss
+
+
+@pytest.mark.parametrize("model", sorted(BAM_MX64))
+def test_the_servos_friction_level_is_rhoban_bams_for_each_of_its_mx64_models(model: str) -> None:
+    """m1 Coulomb, m2 Stribeck, m3-m6 load-dependent: the Coulomb level of the servos equals BAM's friction budget
+    for the same motor torque, external torque and rate (its m3/m4 coefficient on |tau_e - tau_m| is our k_e = k_m)."""
+    p = BAM_MX64[model]
+    if model in ("m3", "m4"):
+        assert p.get("servo_load_friction_motor", 0.0) == p.get("servo_load_friction_external", 0.0)
+        assert p.get("servo_load_friction_motor_stribeck", 0.0) == p.get("servo_load_friction_external_stribeck", 0.0)
+    robot = PAPER.with_overrides(**p)
+    act = Actuators(robot, ActuatorConfig())
+    assert act.load_dependent == (model in ("m3", "m4", "m5", "m6"))
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        omega = [0.0, 0.0, *rng.choice([-1.0, 1.0], 3) * rng.uniform(0.05, 4.0, 3)]
+        tau_m = [0.0, 0.0, *rng.normal(0.0, 1.0, 3)]
+        tau_e = [0.0, 0.0, *rng.normal(0.0, 1.0, 3)]
+        if rng.random() < 0.2:  # the quadratic term's tie |tau_e| = |tau_m|
+            tau_e[3] = -tau_m[3]
+        f = act.friction(omega, tau_m, tau_e)
+        for i in range(2, 5):
+            level = -(f[i] + robot.servo_viscous * omega[i]) / math.tanh(omega[i] / 0.05)
+            assert level == pytest.approx(_bam_frictionloss(model, p, tau_m[i], tau_e[i], omega[i]), rel=1e-12)
+
+
+def test_a_servo_holding_a_load_feels_its_load_dependent_friction() -> None:
+    """BAM's m3: a servo that holds a weight (tau_m = -tau_e) carries 2 |tau_e| through its gearbox, so its
+    Coulomb level grows by 2 k |tau_e| with the load; the wheels and a servo off its Coulomb switch have none."""
+    robot = PAPER.with_overrides(**BAM_MX64["m3"])
+    act, k = Actuators(robot, ActuatorConfig()), robot.servo_load_friction_motor
+    omega = [1.0] * 5
+    levels = []
+    for held in (0.0, 0.5, 1.0, 2.0):
+        f = act.friction(omega, [held] * 5, [-held] * 5)
+        levels.append(-(f[4] + robot.servo_viscous) / math.tanh(1.0 / 0.05))
+        assert f[:2] == act.friction(omega, [0.0] * 5, [0.0] * 5)[:2]
+    np.testing.assert_allclose(np.diff(levels), 2.0 * k * np.diff([0.0, 0.5, 1.0, 2.0]), rtol=1e-12)
+    assert levels[0] == pytest.approx(robot.servo_coulomb, rel=1e-12)
+    assert not Actuators(robot, ActuatorConfig(coulomb=False)).load_dependent
+    with pytest.raises(ValueError, match="tau_e"):
+        act.joint_torque([0.0] * 5, omega)
+
+
+def test_a_negative_load_friction_coefficient_is_named() -> None:
+    from mm_description.errors import ConfigError
+    from mm_description.params import LOAD_FRICTION_FIELDS
+
+    for field in LOAD_FRICTION_FIELDS:
+        with pytest.raises(ConfigError) as err:
+            PAPER.with_overrides(**{field: -0.01})
+        assert err.value.field == field and ">= 0" in str(err.value)
+
+
+def test_the_external_torque_at_rest_is_minus_gravity_on_each_arm_joint() -> None:
+    """The arm stretched forward (q2 = q3 = 0), at rest: joint 3 carries link 3's weight at half its length, joint 2
+    both links' (the links' centres of mass at their middles, the URDF's), joint 1 nothing; the wheels 0."""
+    from mm_description.dynamics import Model
+    from mm_sim.actuators import external_torques
+
+    p, g = PAPER, 9.81
+    nu = np.zeros(5)
+    tau_e = external_torques(Model(p).terms_nu(np.array([0.3, -0.2, 0.7, 0.4, 0.0, 0.0]), nu), nu)
+    expected = [0.0, 0.0, 0.0, -g * (p.m2 * p.L2 / 2 + p.m3 * (p.L2 + p.L3 / 2)), -g * p.m3 * p.L3 / 2]
+    np.testing.assert_allclose(tau_e, expected, rtol=1e-9, atol=1e-12)

@@ -7,7 +7,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from mm_description.params import PAPER
+from mm_description.params import BAM_MX64, PAPER
 from mm_sim.actuators import Actuators
 from mm_sim.batched_hardware import BatchMeasurement, BatchTruth
 from mm_sim.batched_plant import BatchActuators, BatchModelPlant
@@ -17,7 +17,7 @@ from mm_sim.model_plant import ModelPlant
 from mm_sim.plant import Truth
 
 RNG = np.random.default_rng(7)
-ROBOTS = [PAPER, PAPER.with_overrides(payload_mass=0.3, servo_stribeck=0.08), PAPER.with_overrides(d=0.04, m3=0.4),
+ROBOTS = [PAPER.with_overrides(**BAM_MX64["m6"]), PAPER.with_overrides(payload_mass=0.3, servo_stribeck=0.08), PAPER.with_overrides(d=0.04, m3=0.4),
           PAPER]
 CONFIGS = [ActuatorConfig(), ActuatorConfig(coulomb=False, servo_drive=Drive.VOLTAGE, wheel_command_scale=30.0),
            ActuatorConfig(armature=False, speed_saturation=False, servo_command_scale=0.4, rolling_resistance=0.02),
@@ -35,9 +35,10 @@ def test_batched_actuators_equal_the_scalar_model() -> None:
     for _ in range(20):
         tau = RNG.normal(0.0, 8.0, (len(ROBOTS), 5))
         omega = RNG.normal(0.0, 6.0, (len(ROBOTS), 5))
-        tau_m, tau_joint = batch.joint_torque(tau, omega)
+        tau_e = RNG.normal(0.0, 2.0, (len(ROBOTS), 5))
+        tau_m, tau_joint = batch.joint_torque(tau, omega, tau_e)
         for i, act in enumerate(scalar):
-            m, j = act.joint_torque(tau[i].tolist(), omega[i].tolist())
+            m, j = act.joint_torque(tau[i].tolist(), omega[i].tolist(), tau_e[i].tolist())
             np.testing.assert_array_equal(tau_m[i], m)
             np.testing.assert_allclose(tau_joint[i], j, rtol=1e-15, atol=1e-15)
     assert batch.saturations.tolist() == [a.saturations for a in scalar]

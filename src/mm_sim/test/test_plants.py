@@ -148,3 +148,30 @@ def test_pybullet_steps_the_same_whether_or_not_its_state_was_read() -> None:
         finally:
             plant.close()
     assert truths[0].tobytes() == truths[1].tobytes()
+
+
+def test_load_dependent_friction_acts_alike_on_both_plants() -> None:
+    """Open loop, BAM's MX-64 m3 friction (Coulomb level 0.102 + 0.0758 |tau_e - tau_m| N m), the arm pushed off
+    gravity's balance for 0.3 s: the PyBullet plant (external torques from the reduced model at its joint state)
+    follows the exact-model plant, and both lag the arm without the load term."""
+    from dataclasses import replace
+
+    from mm_description.params import BAM_MX64
+
+    robot = HW.robot.with_overrides(**BAM_MX64["m3"])
+    actuators = replace(HW.actuators, coulomb=True, viscous=True)
+    G0 = Model(robot).terms(Q0, np.zeros(6)).G2
+    torque = lambda t: G0 + np.array([0.3, 0.4 * np.sin(5 * t), 0.3])  # noqa: E731
+    runs = []
+    for plant in (PyBulletPlant(robot, actuators), ModelPlant(robot, actuators),
+                  ModelPlant(robot.with_overrides(servo_load_friction_motor=0.0, servo_load_friction_external=0.0),
+                             actuators)):
+        plant.reset(Q0)
+        for k in range(150):
+            plant.step(np.zeros(2), torque(k * DT), DT)
+        runs.append(plant.state())
+        plant.close()
+    pb, ex, plain = (r.q[3:] - Q0[3:] for r in runs)
+    assert np.abs(ex).min() > 0.01  # every joint moved
+    np.testing.assert_allclose(pb, ex, rtol=5e-3)  # 0.2 % measured, as without the load term (the contacts)
+    assert np.all(np.abs(plain) > np.abs(ex) + 2e-3), (plain, ex)  # the load term holds the arm back
