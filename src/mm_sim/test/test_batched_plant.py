@@ -17,8 +17,8 @@ from mm_sim.model_plant import ModelPlant
 from mm_sim.plant import Truth
 
 RNG = np.random.default_rng(7)
-ROBOTS = [PAPER.with_overrides(**BAM_MX64["m6"]), PAPER.with_overrides(payload_mass=0.3, servo_stribeck=0.08), PAPER.with_overrides(d=0.04, m3=0.4),
-          PAPER]
+ROBOTS = [PAPER.with_overrides(**BAM_MX64["m6"]), PAPER.with_overrides(payload_mass=0.3, servo_stribeck=0.08),
+          PAPER.with_overrides(d=0.04, m3=0.4), PAPER]
 CONFIGS = [ActuatorConfig(), ActuatorConfig(coulomb=False, servo_drive=Drive.VOLTAGE, wheel_command_scale=30.0),
            ActuatorConfig(armature=False, speed_saturation=False, servo_command_scale=0.4, rolling_resistance=0.02),
            ActuatorConfig(drive=Drive.VOLTAGE, viscous=False, coulomb=False, wheel_drive=Drive.TORQUE,
