@@ -108,4 +108,4 @@ def test_every_shipped_family_is_a_valid_study_and_a_searchable_space() -> None:
         assert spec.controllers == ("decentralized", "computed_torque") and spec.base.plant == "model", path
         assert len(axes(spec)) == len(spec.vary), path
     corners = load_study(folder / "corners.yaml")
-    assert corners.samples == 5 and all(d.kind == "values" for d in corners.vary)
+    assert corners.samples == 6 and all(d.kind == "values" for d in corners.vary)

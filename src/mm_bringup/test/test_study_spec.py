@@ -212,3 +212,24 @@ def test_an_initial_error_on_a_csv_trajectory_is_refused_before_any_sample_runs(
     with pytest.raises(ConfigError) as err:
         prepare(spec, tmp_path / "s")
     assert err.value.field == "sample 0: trajectory" and "a YAML trajectory" in err.value.allowed
+
+
+def test_every_shipped_study_loads_and_bam_mx64_samples_bams_six_identifications() -> None:
+    """Each file of config/studies is a valid study; bam_mx64.yaml's sample i is BAM's model m(i+1) as
+    mm_description.params.BAM_MX64 holds it (every servo friction field set: the paper's values cannot leak in)."""
+    from mm_bringup.study.spec import load_study
+    from mm_description.params import BAM_MX64, LOAD_FRICTION_FIELDS, PAPER
+
+    folder = Path(__file__).resolve().parents[1] / "mm_bringup" / "config" / "studies"
+    specs = {p.stem: load_study(p) for p in sorted(folder.glob("*.yaml"))}
+    assert {"paper_box", "radio", "bam_mx64"} <= set(specs)
+    bam = specs["bam_mx64"]
+    fields = {"servo_armature", "servo_coulomb", "servo_viscous", "servo_stribeck", "servo_stribeck_velocity",
+              "servo_stribeck_exponent", *LOAD_FRICTION_FIELDS}
+    assert {d.key for d in bam.vary} == {f"robot.{f}" for f in fields} and bam.samples == len(BAM_MX64)
+    defaults = {"servo_stribeck_velocity": PAPER.servo_stribeck_velocity,
+                "servo_stribeck_exponent": PAPER.servo_stribeck_exponent}
+    for i, model in enumerate(sorted(BAM_MX64)):
+        for d in bam.vary:
+            field = d.key.removeprefix("robot.")
+            assert d.args[i] == BAM_MX64[model].get(field, defaults.get(field, 0.0)), (model, field)

@@ -1,5 +1,6 @@
 # Rhoban BAM's six identifications of the Dynamixel MX-64 (repository Rhoban/bam, bam/params/mx64/m1.json to
-# m6.json; mm_description.params.BAM_MX64), one sample each, as the servos of the paper preset:
+# m6.json; mm_description.params.BAM_MX64), one sample each, as the servos of the paper preset (a study, not a
+# calibration family: six points, nothing searched):
 #   0 m1 Coulomb and viscous   1 m2 with Stribeck   2 m3 load-dependent   3 m4 load-dependent with Stribeck
 #   4 m5 directional           5 m6 directional and quadratic
 # Each sets BAM's armature, friction and viscous terms; the rest is the paper preset's, 125 Hz.
