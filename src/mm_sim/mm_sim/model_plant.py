@@ -89,11 +89,17 @@ class ModelPlant:
         return np.array([c * v - d * s * w, s * v + d * c * w, w, qd1, qd2, qd3,  # eq. 14: q_v_dot = S(q_v) V
                          a1, a2, a3, a4, a5, (v + L * w) / rr, (v - L * w) / rr])
 
-    def friction_force(self, x: Array) -> Array:
-        """tau_bar of the joint friction alone at state `x` (:meth:`mm_sim.actuators.Actuators.friction`) [SI]."""
+    def friction_force(self, x: Array, tau_m: Array | None = None) -> Array:
+        """tau_bar of the joint friction alone at state `x` (:meth:`mm_sim.actuators.Actuators.friction`) [SI];
+        `tau_m`: the motor torques (5,) [N m] a load-dependent friction sees (default 0)."""
         p = self.params
         v, w, qd1, qd2, qd3 = x[6:11].tolist()
-        fR, fL, f1, f2, f3 = self.actuators.friction([(v + p.L * w) / p.r, (v - p.L * w) / p.r, qd1, qd2, qd3])
+        tau_e = None
+        if self.actuators.load_dependent:
+            tau_e = external_torques(self.model.terms_nu(x[:6], x[6:11]), x[6:11])
+            tau_m = np.zeros(5) if tau_m is None else tau_m
+        fR, fL, f1, f2, f3 = self.actuators.friction([(v + p.L * w) / p.r, (v - p.L * w) / p.r, qd1, qd2, qd3],
+                                                     tau_m, tau_e)
         return np.array([(fR + fL) / p.r, p.L * (fR - fL) / p.r, f1, f2, f3])
 
     def step(self, tau_wheels: Array, tau_arm: Array, dt: float) -> None:
@@ -147,14 +153,16 @@ def fastest_mode(plant: ModelPlant, q: Array, tau_hold: Array | None = None) -> 
     """|lambda|_max [1/s] of the dynamics linearized at rest at `q` (6,), friction included: the eigenvalues of
     d(q_dot, nu_dot)/d(q, nu) (central differences) with the joint friction as a function of the rates
     (d tau_f / d omega = b + tau_c / omega_s at rest, the smoothed Coulomb term's stiffness) and the constant
-    generalized force `tau_hold` (5,; default: the gravity that holds q). The stiffest mode bounds the step of
-    an integrator that holds the friction over it: |lambda| h < 2."""
+    generalized force `tau_hold` (5,; default: the gravity that holds q; its arm rows are the servos' motor torques
+    for a load-dependent friction). The stiffest mode bounds the step of an integrator that holds the friction over
+    it: |lambda| h < 2."""
     x0 = np.concatenate([np.asarray(q, dtype=float), np.zeros(7)])
     if tau_hold is None:
         tau_hold = plant.model.terms_nu(x0[:6], np.zeros(5)).G_bar
 
     def F(x: Array) -> Array:
-        return plant._f(x, tau_hold + plant.friction_force(x))[:11]  # noqa: SLF001 - the plant's own right-hand side
+        tau_m = np.concatenate(([0.0, 0.0], tau_hold[2:]))
+        return plant._f(x, tau_hold + plant.friction_force(x, tau_m))[:11]  # noqa: SLF001 - the plant's own right-hand side
 
     A, eps = np.zeros((11, 11)), 1e-7
     for j in range(11):

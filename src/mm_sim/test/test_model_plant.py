@@ -35,6 +35,21 @@ def test_the_chosen_step_resolves_the_fastest_mode_with_friction_held() -> None:
     assert fastest_mode(ModelPlant(no_coulomb.robot, no_coulomb.actuators), Q0) < lam / 10.0  # Coulomb's stiffness
 
 
+@pytest.mark.parametrize("model", ["m4", "m5", "m6"])
+def test_the_chosen_step_resolves_the_fastest_mode_with_bams_load_dependent_friction(model: str) -> None:
+    """At rest under gravity a servo's gearbox carries 2 |G|: the friction's stiffness at rest grows with it, and the
+    chosen step still holds it (the exact model's own step, |lambda| h < 2)."""
+    from mm_description.params import BAM_MX64, LOAD_FRICTION_FIELDS
+
+    hw = load_preset("paper")
+    robot = hw.robot.with_overrides(**BAM_MX64[model])
+    lam = fastest_mode(ModelPlant(robot, hw.actuators), Q0)
+    unloaded = fastest_mode(ModelPlant(robot.with_overrides(**dict.fromkeys(LOAD_FRICTION_FIELDS, 0.0)), hw.actuators),
+                            Q0)
+    assert lam > 1.2 * unloaded
+    assert lam / PHYSICS_RATE_HZ < 2.0
+
+
 def _drive(plant: ModelPlant, seconds: float) -> np.ndarray:
     """Wheels driven by a torque that changes sign, the arm held by gravity compensation + PD: states per tick."""
     model = Model(plant.params, armature=True)
