@@ -125,13 +125,23 @@ def test_a_killed_controller_ends_the_run_after_the_watchdog_zeroed_its_torques(
             if any(applied[stamp][i] != 0.0 for i in joints):
                 break
             zero_from = stamp
-        assert zero_from is not None, f"the run stopped before the bridge's watchdog acted on {topic}"
+        assert zero_from is not None, (f"the run stopped before the bridge's watchdog acted on {topic}; the run's "
+                                       f"output:\n{text}\nthe bridge's log, last lines:\n{_log_tail(out, 'bridge')}")
         # Zero from the second tick after the last recorded command on (the first applies it); one tick earlier
         # if the bridge never received that command, one or two ticks later if the bag missed commands.
         assert last + DT_NS <= zero_from <= last + 4 * DT_NS, (topic, last, zero_from)
     if zeroed == ARM:  # the surviving platform controller's wheel torques still reach the motors
         last = max(commands[T.ARM_EFFORT.name])
         assert any(applied[s][0] != 0.0 for s in applied if s > last + DT_NS)
+
+
+def _log_tail(out: Path, node: str, lines: int = 40) -> str:
+    """The last `lines` lines of `node`'s log in the run folder `out` (what a failure leaves in the test's output)."""
+    try:
+        return "\n".join((out / "logs" / f"{node}.log").read_text(errors="replace").splitlines()[-lines:])
+    except OSError as err:
+        return f"(no log: {err})"
+
 
 def json_exit_codes(summary: str) -> dict[str, str]:
     """Nodes other than the killed one that the summary reports as exiting non-zero."""
