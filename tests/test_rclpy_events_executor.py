@@ -1,4 +1,4 @@
-"""Facts of rclpy's C++ EventsExecutor (rclpy 7.1.6, Jazzy) that the container is built around.
+"""Facts of rclpy's C++ EventsExecutor (rclpy 7.1.6, Jazzy) that the container and the bridge are built around.
 
 ``mm_bringup.nodes.container`` spins in long executor calls with a wall poll timer for signals,
 instead of a loop of short calls, because of the first fact; when rclpy fixes it, the strict xfail
@@ -69,3 +69,37 @@ def test_a_timed_spin_once_leaves_nothing_behind(executor: EventsExecutor) -> No
     left = _objects_left_by(lambda: executor.spin_once(timeout_sec=0.0001), CALLS)
     print(f"{left} Python blocks left by {CALLS} calls of spin_once")
     assert left < CALLS // 10
+
+
+def test_a_timer_made_by_a_timer_that_cancels_itself_keeps_firing(ros_domain: int) -> None:
+    """The bridge's start: a steady start timer cancels itself and creates the 10 ms lockstep watch timer, which
+    must then fire until the run ends (its deadline is the only way a tick without commands advances). 50 fresh
+    executors, each until the watch timer has fired 20 times."""
+    from rclpy.clock import Clock, ClockType
+
+    for trial in range(50):
+        context = Context()
+        rclpy.init(context=context, domain_id=ros_domain)
+        node = rclpy.create_node("events_executor_timers", context=context)
+        executor = EventsExecutor(context=context)
+        executor.add_node(node)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        fired, done, timers = [0], Future(), {}
+
+        def watch() -> None:
+            fired[0] += 1
+            if fired[0] >= 20 and not done.done():
+                done.set_result(True)
+
+        def start() -> None:
+            timers["start"].cancel()
+            timers["watch"] = node.create_timer(0.005, watch, clock=steady)
+
+        timers["start"] = node.create_timer(0.002, start, clock=steady)
+        try:
+            executor.spin_until_future_complete(done, timeout_sec=10.0)
+            assert done.done(), f"trial {trial}: the watch timer fired {fired[0]} times, then stopped"
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=context)
