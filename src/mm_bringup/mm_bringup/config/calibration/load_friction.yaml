@@ -4,7 +4,7 @@
 # box for each parameter (bam/model.py: base and Stribeck friction 0-0.2 N m, load coefficients 0-0.5, their
 # Stribeck parts 0-1, quadratic 0-0.01 /N m, Stribeck velocity 0.1-3 rad/s), the exponent widened to 0.5-10 (its m6
 # fit is 0.84), viscous 0-0.1 and the armature 4e-3-1.2e-2 as the paper preset's ranges; its six MX-64 fits lie
-# inside. Wheels, drive, radio, initial arm error: the paper preset's, 125 Hz.
+# inside, but for m6's armature (0.0123). Wheels, drive, radio, initial arm error: the paper preset's, 125 Hz.
 # `mm study calibrate` searches it (CMA-ES); `mm study` draws it as a box.
 name: load_friction
 seed: 41
