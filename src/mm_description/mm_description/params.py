@@ -232,7 +232,8 @@ PAPER = RobotParams()
 #: ``m6.json``) as :class:`RobotParams` overrides, to three digits (values below 1e-6 as 0): m1 Coulomb and viscous,
 #: m2 with Stribeck, m3 load-dependent, m4 load-dependent with Stribeck, m5 directional, m6 directional and
 #: quadratic. m3 and m4's single coefficient k on |tau_e - tau_m| is k_e = k_m = k here. The armature is BAM's
-#: whole gear train.
+#: whole gear train. BAM fitted each together with its voltage-drive motor model (k_t 1.59-1.66 N m/A, R 2.3-3.9
+#: ohm), which is not carried over: the drive is the hardware file's.
 BAM_MX64: dict[str, dict[str, float]] = {
     "m1": {"servo_armature": 0.0120, "servo_coulomb": 0.0904, "servo_viscous": 0.0117},
     "m2": {"servo_armature": 0.0119, "servo_coulomb": 0.0561, "servo_viscous": 0.0192, "servo_stribeck": 0.0819,

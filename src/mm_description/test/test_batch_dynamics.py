@@ -38,6 +38,23 @@ def test_reduced_terms_equal_pinocchio(batch: BatchModel) -> None:
             assert _rel(G_bar[i], t.G_bar) < 1e-12
 
 
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+def test_the_bias_is_pinocchios_c_bar_nu_plus_g_bar(batch: BatchModel, compiled: bool,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """h_bar = C_bar nu + G_bar, by the compiled right-hand side and by the closed form in numpy alike."""
+    if not compiled:
+        import mm_description.batch_dynamics as bd
+
+        monkeypatch.setattr(bd, "mass_and_rhs", lambda *args: None)
+    for _ in range(5):
+        q = RNG.uniform(-3.0, 3.0, (len(ROBOTS), 6))
+        nu = RNG.normal(0.0, 1.5, (len(ROBOTS), 5))
+        h = batch.bias(q[:, 3:], nu)
+        for i, model in enumerate(ROBOTS):
+            t = model.terms_nu(q[i], nu[i])
+            assert _rel(h[i], t.C_bar @ nu[i] + t.G_bar) < 1e-12
+
+
 def test_forward_dynamics_equal_the_six_coordinate_model(batch: BatchModel) -> None:
     for _ in range(5):
         q = RNG.uniform(-3.0, 3.0, (len(ROBOTS), 6))

@@ -91,13 +91,12 @@ class ModelPlant:
 
     def friction_force(self, x: Array, tau_m: Array | None = None) -> Array:
         """tau_bar of the joint friction alone at state `x` (:meth:`mm_sim.actuators.Actuators.friction`) [SI];
-        `tau_m`: the motor torques (5,) [N m] a load-dependent friction sees (default 0)."""
+        `tau_m`: the motor torques (5,) [N m], which a load-dependent friction needs."""
         p = self.params
         v, w, qd1, qd2, qd3 = x[6:11].tolist()
         tau_e = None
         if self.actuators.load_dependent:
             tau_e = external_torques(self.model.terms_nu(x[:6], x[6:11]), x[6:11])
-            tau_m = np.zeros(5) if tau_m is None else tau_m
         fR, fL, f1, f2, f3 = self.actuators.friction([(v + p.L * w) / p.r, (v - p.L * w) / p.r, qd1, qd2, qd3],
                                                      tau_m, tau_e)
         return np.array([(fR + fL) / p.r, p.L * (fR - fL) / p.r, f1, f2, f3])
