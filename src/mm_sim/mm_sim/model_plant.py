@@ -109,9 +109,11 @@ class ModelPlant:
         for _ in range(n):
             v, w, qd1, qd2, qd3 = x[6:11].tolist()
             rates = [(v + p.L * w) / p.r, (v - p.L * w) / p.r, qd1, qd2, qd3]
-            terms = self.model.terms_nu(x[:6], x[6:11]) if load else None
-            tau_m, (tR, tL, t1, t2, t3) = self.actuators.joint_torque(  # held over the step
-                tau_cmd, rates, external_torques(terms, x[6:11]) if load else None)
+            terms = tau_e = None
+            if load:  # the model's terms at x: the external torques, then the first RK4 stage
+                terms = self.model.terms_nu(x[:6], x[6:11])
+                tau_e = external_torques(terms, x[6:11])
+            tau_m, (tR, tL, t1, t2, t3) = self.actuators.joint_torque(tau_cmd, rates, tau_e)  # held over the step
             tau_bar = np.array([(tR + tL) / p.r, p.L * (tR - tL) / p.r, t1, t2, t3])
             k1 = f(x, tau_bar, terms)
             if rk4:

@@ -239,10 +239,9 @@ class PyBulletPlant:
 
     def _external_torques(self, states: list[tuple[float, float, object, float]]) -> list[float]:
         """The joints' external torques [N m] (:func:`external_torques`) at the joint `states` of getJointStates."""
-        p = self.params
         (_, rR, _, _), (_, rL, _, _), (a1, r1, _, _), (a2, r2, _, _), (a3, r3, _, _) = states
-        nu = [p.r * (rR + rL) / 2.0, p.r * (rR - rL) / (2.0 * p.L), r1, r2, r3]
-        return external_torques(self.model.terms_nu(np.array([0.0, 0.0, self._phi, a1, a2, a3]), np.array(nu)), nu)
+        nu = np.concatenate((kin.platform_velocity([rR, rL], self.params), [r1, r2, r3]))
+        return external_torques(self.model.terms_nu(np.array([0.0, 0.0, self._phi, a1, a2, a3]), nu), nu)
 
     def state(self) -> Truth:
         c = self._cid
